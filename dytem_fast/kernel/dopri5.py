@@ -1,0 +1,702 @@
+"""The Numba kernel: gear-model right-hand side, mesh switch, Dormand-Prince 5(4) stepper,
+adaptive and fixed drivers, in-loop reductions, and the parallel sweep driver.
+
+Everything jitted lives in this one module on purpose: Numba's on-disk cache does not see
+edits to functions defined in other modules (NUMERICS.md), so the right-hand side and the
+drivers are kept together. Kernels are pure functions of float64 arrays and scalars,
+allocate only once per trajectory, never raise, and return an integer status
+(:data:`OK`, :data:`MAX_STEPS`, :data:`STEP_UNDERFLOW`, :data:`NON_FINITE`).
+
+State vector (MODEL.md section 1): y = (thD, thD', th1, th1', th2, th2', thL, thL',
+y1, y1', y2, y2'), SI units (rad, rad/s, m, m/s).
+
+Numerical choices, each measurable by the benchmarks (``benchmarks/``):
+
+* Step control as Hairer's DOPRI5 (safety 0.9, factor limits 0.2 and 10, PI term
+  beta = 0.04, no growth right after a rejection), RMS error norm over the active states,
+  initial step by Hairer's HINIT.
+* Known breakpoints: where the mesh table jumps (``"previous"`` interpolation), steps end
+  exactly on the jump and restart with a fresh first stage; table look-ups inside a step
+  are clamped to the step's segment so round-off never reads the far side of a jump.
+* Contact switches: the mesh force is continuous across the switch (both branches vanish
+  on the switching surface) but has a kink there. With ``locate=1`` each step is taken with
+  the regime of its start frozen (the smooth extension of that branch); when the regime at
+  the end differs, the crossing is located on the dense output (Illinois iteration) and
+  the integration restarts there in the new regime (Shampine & Thompson event location).
+  With ``locate=0`` the switch is evaluated at every stage and the error estimate rejects
+  steps across it.
+* Output points (``ppc`` per mesh cycle) come from Shampine's free 4th-order dense output
+  in the adaptive driver, and are step ends in the fixed driver.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .tableau import A, B, C, E, P
+
+JIT = dict(cache=True, fastmath=False, nogil=True)  # fastmath off: it drops NaN checks
+
+# ---------------------------------------------------------------------- status codes
+OK = 0
+MAX_STEPS = 1
+STEP_UNDERFLOW = 2
+NON_FINITE = 3
+
+# ------------------------------------------------------------ parameter vector layout
+P_ID, P_I1, P_I2, P_IL, P_M1, P_M2, P_R1, P_R2 = 0, 1, 2, 3, 4, 5, 6, 7
+P_KT1, P_KT2, P_CT1, P_CT2, P_K1, P_K2, P_C1, P_C2 = 8, 9, 10, 11, 12, 13, 14, 15
+P_TD, P_TL, P_W0, P_B = 16, 17, 18, 19
+P_CM_COEF = 20  # c_m = coef * sqrt(k_m): 2 zeta sqrt(m_e)
+P_CM_CONST = 21  # constant c_m (N s/m) when >= 0
+P_KBAR, P_CBAR = 22, 23  # approximate method: constant stiffness and damping
+P_FMESH = 24  # mesh frequency (Hz): phi = f t
+P_METHOD = 25  # 0 STE method, 1 approximate method
+P_MODEL = 26  # 0 DYTEM (6 DOF), 1 DYTE (gear pair only)
+N_PARAMS = 27
+
+METHOD_STE, METHOD_APPROX = 0, 1
+MODEL_DYTEM, MODEL_DYTE = 0, 1
+
+# --------------------------------------------------------------- reductions layout
+R_MAX_W, R_MIN_W, R_SUM_W = 0, 1, 2
+R_SUM_X, R_SUM_X2, R_MAX_X, R_MIN_X, R_X_REF = 3, 4, 5, 6, 7
+R_MAX_FB1, R_MAX_FB2, R_MAX_T1, R_MAX_T2 = 8, 9, 10, 11
+R_N_SEP, R_N_BACK, R_N = 12, 13, 14
+R_MAX_PAIR, R_MAX_S1, R_MAX_S2 = 15, 16, 17
+R_PRE_MAX_W, R_PRE_MIN_W, R_PRE_N = 18, 19, 20
+R_STEPS, R_REJECTED, R_NFEV, R_MAX_ERR, R_EVENTS, R_SWITCHES = 21, 22, 23, 24, 25, 26
+R_T_END = 27
+N_RED = 28
+
+# ------------------------------------------------------------------ history layout
+H_TIME, H_POS, H_W, H_TOOTH, H_S1, H_S2, H_DTE = 0, 1, 2, 3, 4, 5, 6
+H_Y1, H_Y2, H_FB1, H_FB2, H_T1, H_T2, H_REGIME, H_KM, H_XS = 7, 8, 9, 10, 11, 12, 13, 14, 15
+N_HIST = 16
+
+# ---------------------------------------------------------------- step control
+SAFE = 0.9
+FAC_MIN = 0.2
+FAC_MAX = 10.0
+BETA = 0.04
+EXPO1 = 0.2 - 0.75 * BETA
+
+# tableau as module constants (frozen by Numba)
+A21 = A[1][0]
+A31, A32 = A[2]
+A41, A42, A43 = A[3]
+A51, A52, A53, A54 = A[4]
+A61, A62, A63, A64, A65 = A[5]
+A71, A72, A73, A74, A75, A76 = A[6]
+C2, C3, C4, C5 = C[1], C[2], C[3], C[4]
+E1, E3, E4, E5, E6, E7 = E[0], E[2], E[3], E[4], E[5], E[6]
+
+
+# ================================================================== mesh table
+@njit(**JIT)
+def lookup(phi, km, xs, period, interp):
+    """k_m and x_s at mesh position phi (cycles); interp 0 linear, 1 previous-sample.
+
+    A sample boundary hit to within 1e-9 of a sample spacing counts as the right-hand
+    sample (the table is right-continuous), so round-off in phi = f t never reads the
+    value before a jump that an output point sits on."""
+    n = km.size
+    u = phi / period
+    u = (u - math.floor(u)) * n
+    i = int(math.floor(u + 1e-9))
+    if i >= n:
+        i -= n
+    if interp == 1:
+        return km[i], xs[i]
+    f = u - i
+    if f < 0.0:
+        f = 0.0
+    j = i + 1
+    if j == n:
+        j = 0
+    return km[i] + f * (km[j] - km[i]), xs[i] + f * (xs[j] - xs[i])
+
+
+@njit(**JIT)
+def engagement(xi, tab, eps):
+    """Linear interpolation of an engagement curve sampled on [0, eps]; 0 outside [0, eps)."""
+    if xi < 0.0 or xi >= eps:
+        return 0.0
+    m = tab.size
+    u = xi / eps * (m - 1)
+    i = int(u)
+    if i >= m - 1:
+        return tab[m - 1]
+    f = u - i
+    return tab[i] + f * (tab[i + 1] - tab[i])
+
+
+# ============================================================ right-hand side
+@njit(**JIT)
+def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
+    """(W_drive, W_back, k, x_s) at (t, y): MODEL.md section 3, before the switch."""
+    phi = p[P_FMESH] * t
+    if phi < phi_lo:
+        phi = phi_lo
+    elif phi > phi_hi:
+        phi = phi_hi
+    k, x = lookup(phi, km, xs, period, interp)
+    if p[P_METHOD] == METHOD_APPROX:
+        k = p[P_KBAR]
+        c = p[P_CBAR]
+    elif p[P_CM_CONST] >= 0.0:
+        c = p[P_CM_CONST]
+    else:
+        c = p[P_CM_COEF] * math.sqrt(k)
+    delta = p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
+    ddelta = p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
+    wd = p[P_W0] + k * (delta - x) + c * ddelta
+    return wd, wd + k * p[P_B], k, x
+
+
+@njit(**JIT)
+def regime_of(wd, wb):
+    """The switch: 1 contact (W_drive >= 0), 3 back-side contact (W_back < 0), else 2."""
+    if wd >= 0.0:
+        return 1
+    if wb < 0.0:
+        return 3
+    return 2
+
+
+@njit(**JIT)
+def branch(reg, wd, wb):
+    """Mesh force of regime ``reg``."""
+    if reg == 1:
+        return wd
+    if reg == 3:
+        return wb
+    return 0.0
+
+
+@njit(**JIT)
+def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """dy = f(t, y) for MODEL.md eq. 1-6 (DYTEM) or section 10 (DYTE).
+
+    ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location)."""
+    wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+    reg = regime_of(wd, wb) if lock == 0 else lock
+    w = branch(reg, wd, wb)
+    if p[P_MODEL] == MODEL_DYTE:
+        dy[0] = 0.0
+        dy[1] = 0.0
+        dy[2] = y[3]
+        dy[3] = (p[P_TD] - w * p[P_R1]) / p[P_I1]
+        dy[4] = y[5]
+        dy[5] = (w * p[P_R2] - p[P_TL]) / p[P_I2]
+        for i in range(6, 12):
+            dy[i] = 0.0
+        return w
+    tw1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
+    tw2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
+    dy[0] = y[1]
+    dy[1] = (p[P_TD] - tw1) / p[P_ID]
+    dy[2] = y[3]
+    dy[3] = (tw1 - w * p[P_R1]) / p[P_I1]
+    dy[4] = y[5]
+    dy[5] = (w * p[P_R2] - tw2) / p[P_I2]
+    dy[6] = y[7]
+    dy[7] = (tw2 - p[P_TL]) / p[P_IL]
+    dy[8] = y[9]
+    dy[9] = (w - p[P_C1] * y[9] - p[P_K1] * y[8]) / p[P_M1]
+    dy[10] = y[11]
+    dy[11] = (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) / p[P_M2]
+    return w
+
+
+# =========================================================== one Dormand-Prince step
+@njit(**JIT)
+def dp_step(t, y, h, K, ynew, ytmp, p, km, xs, period, interp, phi_lo, phi_hi, lock,
+            rtol, atol, n_active):
+    """One DP5(4) step from (t, y) with K[0] = f(t, y) given. Writes the 5th-order
+    solution to ``ynew`` and f(t+h, ynew) to K[6] (FSAL); returns the RMS error norm
+    sqrt(sum((err_i / sk_i)^2) / n_active), sk_i = atol + rtol max(|y_i|, |ynew_i|)."""
+    n = y.size
+    for i in range(n):
+        ytmp[i] = y[i] + h * A21 * K[0, i]
+    rhs(t + C2 * h, ytmp, K[1], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A31 * K[0, i] + A32 * K[1, i])
+    rhs(t + C3 * h, ytmp, K[2], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A41 * K[0, i] + A42 * K[1, i] + A43 * K[2, i])
+    rhs(t + C4 * h, ytmp, K[3], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A51 * K[0, i] + A52 * K[1, i] + A53 * K[2, i] + A54 * K[3, i])
+    rhs(t + C5 * h, ytmp, K[4], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A61 * K[0, i] + A62 * K[1, i] + A63 * K[2, i] + A64 * K[3, i]
+                              + A65 * K[4, i])
+    rhs(t + h, ytmp, K[5], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    for i in range(n):
+        ynew[i] = y[i] + h * (A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i]
+                              + A76 * K[5, i])
+    rhs(t + h, ynew, K[6], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    acc = 0.0
+    for i in range(n):
+        err = h * (E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
+                   + E7 * K[6, i])
+        sk = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+        acc += (err / sk) ** 2
+    return math.sqrt(acc / n_active)
+
+
+@njit(**JIT)
+def dense(theta, h, y, K, out):
+    """Shampine's 4th-order continuous extension: out = y(t + theta h)."""
+    t1 = theta
+    t2 = t1 * theta
+    t3 = t2 * theta
+    t4 = t3 * theta
+    for i in range(y.size):
+        acc = 0.0
+        for s in range(7):
+            acc += K[s, i] * (P[s][0] * t1 + P[s][1] * t2 + P[s][2] * t3 + P[s][3] * t4)
+        out[i] = y[i] + h * acc
+
+
+@njit(**JIT)
+def initial_step(t, y, f0, ytmp, f1, p, km, xs, period, interp, phi_lo, phi_hi, lock,
+                 rtol, atol, n_active, hmax):
+    """Hairer's HINIT (DOPRI5): h0 = 0.01 |y|/|f|, one explicit Euler step to estimate the
+    second derivative, h = min(100 h0, (0.01 / max(|f'|, |f|))^(1/5), hmax)."""
+    dnf = 0.0
+    dny = 0.0
+    for i in range(y.size):
+        sk = atol + rtol * abs(y[i])
+        dnf += (f0[i] / sk) ** 2
+        dny += (y[i] / sk) ** 2
+    dnf /= n_active
+    dny /= n_active
+    if dnf <= 1e-10 or dny <= 1e-10:
+        h = 1e-6
+    else:
+        h = 0.01 * math.sqrt(dny / dnf)
+    h = min(h, hmax)
+    for i in range(y.size):
+        ytmp[i] = y[i] + h * f0[i]
+    rhs(t + h, ytmp, f1, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    der2 = 0.0
+    for i in range(y.size):
+        sk = atol + rtol * abs(y[i])
+        der2 += ((f1[i] - f0[i]) / sk) ** 2
+    der2 = math.sqrt(der2 / n_active) / h
+    der12 = max(abs(der2), math.sqrt(dnf))
+    if der12 <= 1e-15:
+        h1 = max(1e-6, h * 1e-3)
+    else:
+        h1 = (0.01 / der12) ** 0.2
+    return min(100.0 * h, h1, hmax)
+
+
+# ========================================================== output reductions
+@njit(**JIT)
+def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps,
+           n_pre0, n_rec0, track0, red, hist, prev_reg):
+    """Evaluate the outputs at output point ``j`` (time t, state y) and fold them into the
+    reductions; write history row ``j - n_rec0`` when a history is kept. Returns the regime."""
+    wd, wb, k, x = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+    reg = regime_of(wd, wb)
+    w = branch(reg, wd, wb)
+    if j < n_rec0:
+        if j >= n_pre0:
+            red[R_PRE_MAX_W] = max(red[R_PRE_MAX_W], w)
+            red[R_PRE_MIN_W] = min(red[R_PRE_MIN_W], w)
+            red[R_PRE_N] += 1.0
+        return reg
+    dyte = p[P_MODEL] == MODEL_DYTE
+    dte = p[P_R1] * y[2] - p[P_R2] * y[4]
+    if dyte:
+        fb1 = w
+        fb2 = -w
+        tq1 = math.nan
+        tq2 = math.nan
+    else:
+        fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
+        fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
+        tq1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
+        tq2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
+    phi = p[P_FMESH] * t
+    frac = phi - math.floor(phi + 1e-9)
+    if frac < 0.0:
+        frac = 0.0
+    npair = int(math.ceil(eps)) + 1
+    for q in range(npair):
+        xi = frac + q
+        s = engagement(xi, share, eps)
+        if s > 0.0:
+            fq = w * s
+            red[R_MAX_PAIR] = max(red[R_MAX_PAIR], fq)
+            red[R_MAX_S1] = max(red[R_MAX_S1], fq * engagement(xi, s1, eps))
+            red[R_MAX_S2] = max(red[R_MAX_S2], fq * engagement(xi, s2, eps))
+    if red[R_N] == 0.0:
+        red[R_X_REF] = dte
+    dx = dte - red[R_X_REF]
+    red[R_MAX_W] = max(red[R_MAX_W], w)
+    red[R_MIN_W] = min(red[R_MIN_W], w)
+    red[R_SUM_W] += w
+    red[R_SUM_X] += dx
+    red[R_SUM_X2] += dx * dx
+    red[R_MAX_X] = max(red[R_MAX_X], dte)
+    red[R_MIN_X] = min(red[R_MIN_X], dte)
+    if not dyte:
+        red[R_MAX_T1] = max(red[R_MAX_T1], abs(tq1))
+        red[R_MAX_T2] = max(red[R_MAX_T2], abs(tq2))
+    red[R_MAX_FB1] = max(red[R_MAX_FB1], abs(fb1))
+    red[R_MAX_FB2] = max(red[R_MAX_FB2], abs(fb2))
+    if reg == 2:
+        red[R_N_SEP] += 1.0
+    elif reg == 3:
+        red[R_N_BACK] += 1.0
+    if red[R_N] > 0.0 and reg != prev_reg:
+        red[R_SWITCHES] += 1.0
+    red[R_N] += 1.0
+    r = j - n_rec0
+    if r < hist.shape[0]:
+        xi_t = phi - track0
+        st = engagement(xi_t, share, eps)
+        hist[r, H_TIME] = t
+        hist[r, H_POS] = phi
+        hist[r, H_W] = w
+        hist[r, H_TOOTH] = w * st
+        hist[r, H_S1] = w * st * engagement(xi_t, s1, eps)
+        hist[r, H_S2] = w * st * engagement(xi_t, s2, eps)
+        hist[r, H_DTE] = dte
+        hist[r, H_Y1] = y[8]
+        hist[r, H_Y2] = y[10]
+        hist[r, H_FB1] = fb1
+        hist[r, H_FB2] = fb2
+        hist[r, H_T1] = tq1
+        hist[r, H_T2] = tq2
+        hist[r, H_REGIME] = reg
+        hist[r, H_KM] = k
+        hist[r, H_XS] = x
+    return reg
+
+
+@njit(**JIT)
+def reset_reductions(red):
+    for i in range(N_RED):
+        red[i] = 0.0
+    red[R_MAX_W] = -math.inf
+    red[R_MIN_W] = math.inf
+    red[R_MAX_X] = -math.inf
+    red[R_MIN_X] = math.inf
+    red[R_PRE_MAX_W] = -math.inf
+    red[R_PRE_MIN_W] = math.inf
+    red[R_MAX_PAIR] = -math.inf
+    red[R_MAX_S1] = -math.inf
+    red[R_MAX_S2] = -math.inf
+
+
+@njit(**JIT)
+def exit_margin(reg, wd, wb):
+    """Signed distance inside regime ``reg`` (>= 0 inside): the event function."""
+    if reg == 1:
+        return wd
+    if reg == 3:
+        return -wb
+    return min(-wd, wb)
+
+
+# ================================================================== the driver
+@njit(**JIT)
+def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
+              locate, use_bp, red, hist):
+    """Integrate one operating point and reduce its outputs.
+
+    Output points are j = 0 .. (n_settle + n_record) * ppc - 1 at t_j = j / (ppc f_mesh);
+    points j >= n_settle*ppc form the recording window (reductions, history rows), the
+    ``n_record`` cycles before it the comparison window for the settled check.
+    ``fixed`` = 1 runs ``substeps`` equal steps per output interval (no rejection, the
+    error estimate still computed; its maximum is reported); else adaptive.
+    Returns a status code; ``red`` (N_RED) receives the reductions and counters.
+    """
+    n = 12
+    K = np.empty((7, n))
+    y = np.empty(n)
+    ynew = np.empty(n)
+    ytmp = np.empty(n)
+    f1 = np.empty(n)
+    reset_reductions(red)
+    n_active = 4 if p[P_MODEL] == MODEL_DYTE else 12
+    fm = p[P_FMESH]
+    spacing = 1.0 / (ppc * fm)  # s between output points
+    n_out = (n_settle + n_record) * ppc
+    n_rec0 = n_settle * ppc
+    n_pre0 = max(0, n_settle - n_record) * ppc
+    track0 = float(n_settle)
+    t_end = (n_out - 1) * spacing
+    tcycle = 1.0 / fm
+    hmin = 1e-12 * tcycle
+
+    # --- breakpoints: the segment [phi_lo, phi_hi] of the table the current step is in
+    nbp = bps.size if use_bp else 0
+    margin = 1e-6 * period / km.size
+    ib = 0
+    cyc = 0
+    if nbp > 0:
+        while ib < nbp and bps[ib] <= 0.0:
+            ib += 1
+        if ib == nbp:
+            ib = 0
+            cyc = 1
+        prev_abs = bps[nbp - 1] - period if bps[0] > 0.0 else 0.0
+        next_abs = cyc * period + bps[ib]
+        phi_lo = prev_abs + margin
+        phi_hi = next_abs - margin
+        t_bp = next_abs / fm
+    else:
+        next_abs = math.inf
+        phi_lo = -math.inf
+        phi_hi = math.inf
+        t_bp = math.inf
+
+    for i in range(n):
+        y[i] = y0[i]
+    t = 0.0
+    wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+    lock = regime_of(wd, wb) if (locate == 1 and fixed == 0) else 0
+    rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    nfev = 1
+    prev_reg = record(0, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps,
+                      n_pre0, n_rec0, track0, red, hist, 0)
+    j_next = 1
+    steps = 0
+    rejected = 0
+    events = 0
+    max_err = 0.0
+    status = OK
+
+    h_nom = spacing / max(substeps, 1)
+    h = h_nom
+    if fixed == 0:
+        h = initial_step(t, y, K[0], ytmp, f1, p, km, xs, period, interp, phi_lo, phi_hi,
+                         lock, rtol, atol, n_active, hmax)
+        nfev += 1
+    errold = 1e-4
+    last_rejected = False
+
+    while j_next < n_out:
+        if steps + rejected >= max_steps:
+            status = MAX_STEPS
+            break
+        t_out = j_next * spacing
+        # ---- choose the step
+        if fixed == 1:
+            h_try = h_nom
+            # land exactly on output points: a substep never crosses the next output
+            if t + h_try > t_out - 1e-9 * h_nom:
+                h_try = t_out - t
+        else:
+            h_try = min(h, hmax)
+        h_unclipped = h_try
+        hit_bp = False
+        if t + h_try >= t_bp - 1e-9 * h_try:
+            h_try = t_bp - t
+            hit_bp = True
+        hit_end = False
+        if not hit_bp and t + h_try >= t_end - 1e-9 * h_try:
+            h_try = t_end - t
+            hit_end = True
+        if h_try < hmin and not hit_bp and not hit_end:
+            status = STEP_UNDERFLOW
+            break
+        err = dp_step(t, y, h_try, K, ynew, ytmp, p, km, xs, period, interp, phi_lo, phi_hi,
+                      lock, rtol, atol, n_active)
+        nfev += 6
+        if not math.isfinite(err):
+            if fixed == 1 or h_try <= hmin:
+                status = NON_FINITE
+                break
+            h = 0.2 * h_try
+            rejected += 1
+            last_rejected = True
+            continue
+        if fixed == 0 and err > 1.0:
+            fac11 = err ** EXPO1
+            h = h_try / min(1.0 / FAC_MIN, fac11 / SAFE)
+            rejected += 1
+            last_rejected = True
+            continue
+        # ---- accepted (or fixed): time of the step end
+        if hit_bp:
+            t_new = t_bp
+        elif hit_end:
+            t_new = t_end
+        else:
+            t_new = t + h_try
+        theta_end = 1.0
+        new_lock = lock
+        if lock != 0:
+            wd1, wb1, _, _ = mesh_force(t_new, ynew, p, km, xs, period, interp, phi_lo, phi_hi)
+            reg1 = regime_of(wd1, wb1)
+            if reg1 != lock:
+                wd0, wb0, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+                g0 = exit_margin(lock, wd0, wb0)
+                tolw = 1e-8 * p[P_W0]
+                if g0 < -tolw:
+                    # the start already lies outside the frozen regime: re-freeze, retry
+                    lock = regime_of(wd0, wb0)
+                    rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+                    nfev += 1
+                    rejected += 1
+                    continue
+                # Illinois iteration for the crossing on the dense output
+                ta = 0.0
+                ga = max(g0, 0.0)
+                tb = 1.0
+                gb = exit_margin(lock, wd1, wb1)
+                side = 0
+                for _ in range(60):
+                    if tb - ta <= 1e-13:
+                        break
+                    if ga == gb:
+                        tm = 0.5 * (ta + tb)
+                    else:
+                        tm = (ta * gb - tb * ga) / (gb - ga)
+                    if tm <= ta or tm >= tb:
+                        tm = 0.5 * (ta + tb)
+                    dense(tm, h_try, y, K, ytmp)
+                    wdm, wbm, _, _ = mesh_force(t + tm * h_try, ytmp, p, km, xs, period, interp,
+                                                phi_lo, phi_hi)
+                    gm = exit_margin(lock, wdm, wbm)
+                    if gm >= 0.0:
+                        ta = tm
+                        ga = gm
+                        if side == 1:
+                            gb *= 0.5
+                        side = 1
+                    else:
+                        tb = tm
+                        gb = gm
+                        if side == -1:
+                            ga *= 0.5
+                        side = -1
+                    if abs(gm) <= 1e-12 * p[P_W0]:
+                        break
+                theta_end = tb
+                new_lock = reg1
+                events += 1
+        if theta_end < 1.0:
+            t_stop = t + theta_end * h_try
+            dense(theta_end, h_try, y, K, ynew)
+        else:
+            t_stop = t_new
+        # ---- outputs strictly inside the step come from the dense output
+        tol_out = 1e-9 * spacing
+        while j_next < n_out and j_next * spacing < t_stop - tol_out:
+            tj = j_next * spacing
+            th = (tj - t) / h_try
+            if fixed == 1:
+                th = min(th, 1.0)
+            dense(th, h_try, y, K, ytmp)
+            prev_reg = record(j_next, tj, ytmp, p, km, xs, period, interp, phi_lo, phi_hi,
+                              share, s1, s2, eps, n_pre0, n_rec0, track0, red, hist, prev_reg)
+            j_next += 1
+        # ---- advance
+        for i in range(n):
+            y[i] = ynew[i]
+            if not math.isfinite(y[i]):
+                status = NON_FINITE
+        if status != OK:
+            break
+        steps += 1
+        if err > max_err:
+            max_err = err
+        restart = False
+        if theta_end < 1.0:
+            t = t_stop
+            lock = new_lock
+            restart = True
+        else:
+            t = t_new
+            if hit_bp:
+                cyc_prev = next_abs
+                ib += 1
+                if ib == nbp:
+                    ib = 0
+                    cyc += 1
+                next_abs = cyc * period + bps[ib]
+                phi_lo = cyc_prev + margin
+                phi_hi = next_abs - margin
+                t_bp = next_abs / fm
+                restart = True
+            if lock != 0:
+                wd1, wb1, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+                reg_now = regime_of(wd1, wb1)
+                if reg_now != lock:
+                    lock = reg_now
+                    restart = True
+        if restart:
+            rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+            nfev += 1
+        else:
+            for i in range(n):
+                K[0, i] = K[6, i]
+        # ---- output at the step end
+        if j_next < n_out and abs(j_next * spacing - t) <= tol_out:
+            prev_reg = record(j_next, t, y, p, km, xs, period, interp, phi_lo, phi_hi,
+                              share, s1, s2, eps, n_pre0, n_rec0, track0, red, hist, prev_reg)
+            j_next += 1
+        # ---- next step size
+        if fixed == 0:
+            fac11 = err ** EXPO1
+            fac = fac11 / errold ** BETA
+            fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac / SAFE))
+            h_new = h_try / fac
+            if last_rejected:
+                h_new = min(h_new, h_try)
+            if (hit_bp or hit_end or theta_end < 1.0) and not last_rejected:
+                h_new = max(h_new, h_unclipped)
+            h = min(h_new, hmax)
+            errold = max(err, 1e-4)
+            last_rejected = False
+
+    red[R_STEPS] = steps
+    red[R_REJECTED] = rejected
+    red[R_NFEV] = nfev
+    red[R_MAX_ERR] = max_err
+    red[R_EVENTS] = events
+    red[R_T_END] = t
+    return status
+
+
+# ============================================================ parallel sweep driver
+@njit(parallel=True, **JIT)
+def run_many(params, y0s, table_id, km_all, xs_all, tab_off, tab_n, periods, interps,
+             bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+             n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
+             locate, use_bp, order, red_out, status_out):
+    """Run every point of a grid in parallel (one trajectory per prange iteration).
+
+    Point i uses parameter row ``params[i]``, initial state ``y0s[i]`` and mesh table
+    ``table_id[i]`` (tables concatenated in ``*_all`` with offsets and sizes). ``order``
+    permutes the iterations (interleaving costly and cheap points for load balance);
+    each point writes only its own rows of ``red_out`` and ``status_out``, so results
+    are independent of the thread count and of the order.
+    """
+    nh = np.empty((0, N_HIST))
+    for q in prange(order.size):
+        i = order[q]
+        tb = table_id[i]
+        o = tab_off[tb]
+        nt = tab_n[tb]
+        bo = bp_off[tb]
+        eo = eng_off[tb]
+        ne = eng_n[tb]
+        hmax = hmax_cycles / params[i, P_FMESH]
+        status_out[i] = run_point(
+            params[i], km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
+            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
+            eng_all[2, eo:eo + ne], eps_all[tb], y0s[i], n_settle, n_record, ppc, fixed,
+            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red_out[i], nh)

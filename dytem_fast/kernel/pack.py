@@ -1,0 +1,261 @@
+"""The kernel boundary: systems and settings flattened to float64 arrays, and the
+kernel's raw reductions turned into named metrics with units.
+
+This is the only place that knows the kernel's array layouts (besides the kernel).
+Both :func:`dytem_fast.simulate` and :func:`dytem_fast.sweep` go through it, so a sweep
+row and a ``simulate`` call give the same metrics by construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ValidationError
+from ..mesh.table import MeshTable
+from ..system import GearSystem
+from . import dopri5 as K
+
+METHODS = {"ste": K.METHOD_STE, "approximate": K.METHOD_APPROX}
+MODELS = {"dytem": K.MODEL_DYTEM, "dyte": K.MODEL_DYTE}
+STARTS = ("steady", "transient")
+SOLVERS = ("adaptive", "fixed")
+
+STATUS_NAMES = {K.OK: "ok", K.MAX_STEPS: "max_steps", K.STEP_UNDERFLOW: "step_underflow",
+                K.NON_FINITE: "non_finite"}
+STATUS_MESSAGES = {
+    K.OK: "",
+    K.MAX_STEPS: "maximum number of steps reached before the end of the run; raise max_steps "
+                 "or loosen rtol/atol",
+    K.STEP_UNDERFLOW: "step size fell below 1e-12 mesh periods; the response is too violent "
+                      "for the tolerances (check the inputs, or loosen rtol/atol)",
+    K.NON_FINITE: "the state became non-finite (inf or NaN); the system is unstable at this "
+                  "point or the fixed step is too large (use more substeps or the adaptive solver)",
+}
+
+#: Metric name -> unit. Every simulate() metric and every sweep result column has one.
+METRIC_UNITS = {
+    "df_pinion": "-", "df_gear": "-", "df_force": "-",
+    "max_mesh_force": "N", "min_mesh_force": "N", "mean_mesh_force": "N",
+    "dte_pp": "m", "dte_rms": "m",
+    "max_bearing_force_pinion": "N", "max_bearing_force_gear": "N",
+    "max_shaft_torque_pinion": "N*m", "max_shaft_torque_gear": "N*m",
+    "separation_fraction": "-", "backside_fraction": "-", "regime_switches": "-",
+    "settled": "-", "settle_change": "-",
+    "steps": "-", "rejected_steps": "-", "rhs_evals": "-", "max_error_estimate": "-",
+    "located_switches": "-", "status": "-",
+}
+
+METRIC_DOC = {
+    "df_pinion": "stress-based dynamic factor of the pinion: max dynamic / max static root stress",
+    "df_gear": "stress-based dynamic factor of the gear",
+    "df_force": "force-based dynamic factor: max dynamic / max static tooth-pair force",
+    "max_mesh_force": "maximum mesh force W over the recording window",
+    "min_mesh_force": "minimum mesh force (negative: back-side contact)",
+    "mean_mesh_force": "mean mesh force (equals W0 in a settled steady state)",
+    "dte_pp": "peak-to-peak dynamic transmission error x = R1 th1 - R2 th2",
+    "dte_rms": "RMS of the DTE about its mean",
+    "max_bearing_force_pinion": "maximum |k1 y1 + c1 y1'|",
+    "max_bearing_force_gear": "maximum |k2 y2 + c2 y2'|",
+    "max_shaft_torque_pinion": "maximum |kt1 (thD - th1) + ct1 (thD' - th1')| (NaN for DYTE)",
+    "max_shaft_torque_gear": "maximum |kt2 (th2 - thL) + ct2 (th2' - thL')| (NaN for DYTE)",
+    "separation_fraction": "share of output points in separation (regime 2)",
+    "backside_fraction": "share of output points in back-side contact (regime 3)",
+    "regime_switches": "regime changes between successive output points in the window",
+    "settled": "max and min mesh force of the window within 1 % of W0 of the window before",
+    "settle_change": "largest change of max/min mesh force between the two windows, / W0",
+    "steps": "accepted steps (whole run)", "rejected_steps": "rejected steps (whole run)",
+    "rhs_evals": "right-hand-side evaluations (whole run)",
+    "max_error_estimate": "largest embedded error norm of an accepted step (<= 1 adaptive)",
+    "located_switches": "contact switches located on the dense output (whole run)",
+    "status": "ok, max_steps, step_underflow or non_finite",
+}
+
+SETTLED_TOLERANCE = 0.01  # of W0
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Run settings of one operating point (validated)."""
+
+    method: str = "ste"
+    model: str = "dytem"
+    start: str = "steady"
+    settle_cycles: int = 100
+    record_cycles: int = 20
+    points_per_cycle: int = 50
+    solver: str = "adaptive"
+    rtol: float = 1e-6
+    atol: float = 1e-12
+    substeps: int = 8
+    max_step: float = 0.25
+    max_steps: int | None = None
+    locate_switches: bool = True
+    breakpoints: bool = True
+
+    def __post_init__(self):
+        for key, allowed in (("method", METHODS), ("model", MODELS), ("start", STARTS),
+                             ("solver", SOLVERS)):
+            if getattr(self, key) not in allowed:
+                raise ValidationError(key, getattr(self, key), f"must be one of {', '.join(allowed)}")
+        for key, lo in (("settle_cycles", 0), ("record_cycles", 1), ("points_per_cycle", 2),
+                        ("substeps", 1)):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < lo:
+                raise ValidationError(key, val, f"must be a whole number >= {lo}")
+        for key in ("rtol", "atol", "max_step"):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
+                raise ValidationError(key, val, "must be a finite number > 0")
+        if self.rtol < 1e-13:
+            raise ValidationError("rtol", self.rtol, "must be >= 1e-13 (double precision)")
+        if self.max_steps is not None and (not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1):
+            raise ValidationError("max_steps", self.max_steps, "must be a whole number >= 1")
+        for key in ("locate_switches", "breakpoints"):
+            if not isinstance(getattr(self, key), (bool, np.bool_)):
+                raise ValidationError(key, getattr(self, key), "must be true or false")
+
+    @property
+    def total_cycles(self) -> int:
+        return self.settle_cycles + self.record_cycles
+
+    @property
+    def step_budget(self) -> int:
+        """max_steps, or 20000 attempted steps per mesh cycle."""
+        if self.max_steps is not None:
+            return int(self.max_steps)
+        return 20000 * self.total_cycles
+
+
+def check_rpm(rpm) -> float:
+    if isinstance(rpm, bool) or not isinstance(rpm, (int, float, np.integer, np.floating)):
+        raise ValidationError("rpm", rpm, "must be a number (pinion speed, rev/min)")
+    rpm = float(rpm)
+    if not math.isfinite(rpm) or rpm <= 0:
+        raise ValidationError("rpm", rpm, "must be a finite number > 0 (rev/min)")
+    return rpm
+
+
+def params_vector(system: GearSystem, rpm: float, settings: Settings) -> np.ndarray:
+    """The kernel's parameter vector (layout ``dopri5.P_*``), SI units."""
+    s = system
+    p = np.zeros(K.N_PARAMS)
+    p[K.P_ID], p[K.P_I1], p[K.P_I2], p[K.P_IL] = (s.inertia_drive, s.inertia_pinion,
+                                                  s.inertia_gear, s.inertia_load)
+    p[K.P_M1], p[K.P_M2] = s.mass_pinion, s.mass_gear
+    p[K.P_R1], p[K.P_R2] = s.base_radius_pinion, s.base_radius_gear
+    p[K.P_KT1], p[K.P_KT2] = s.shaft_stiffness_pinion, s.shaft_stiffness_gear
+    p[K.P_CT1], p[K.P_CT2] = s.shaft_damping_values
+    p[K.P_K1], p[K.P_K2] = s.bearing_stiffness_pinion, s.bearing_stiffness_gear
+    p[K.P_C1], p[K.P_C2] = s.bearing_damping_pinion, s.bearing_damping_gear
+    p[K.P_TD], p[K.P_TL] = s.drive_torque, s.load_torque_value
+    p[K.P_W0] = s.static_load
+    p[K.P_B] = s.backlash
+    me = s.mesh_mass
+    p[K.P_CM_COEF] = 2.0 * s.mesh_damping_ratio * math.sqrt(me)
+    p[K.P_CM_CONST] = -1.0 if s.mesh_damping is None else s.mesh_damping
+    kbar = s.mesh.mean_compliance_stiffness
+    p[K.P_KBAR] = kbar
+    p[K.P_CBAR] = s.mesh_damping if s.mesh_damping is not None else 2.0 * s.mesh_damping_ratio * math.sqrt(me * kbar)
+    p[K.P_FMESH] = s.mesh_frequency(rpm)
+    p[K.P_METHOD] = METHODS[settings.method]
+    p[K.P_MODEL] = MODELS[settings.model]
+    return p
+
+
+def initial_state(system: GearSystem, settings: Settings) -> np.ndarray:
+    """y(0): ``steady`` is the static deflection under the nominal torques with
+    delta = x_s(0) and theta_gear = 0 (MODEL.md section 5); ``transient`` is all zeros."""
+    y = np.zeros(12)
+    if settings.start == "transient":
+        return y
+    s = system
+    xs0 = float(s.mesh.evaluate(0.0)[1])
+    w0 = s.static_load
+    if settings.model == "dyte":
+        y[2] = xs0 / s.base_radius_pinion
+        return y
+    y1 = w0 / s.bearing_stiffness_pinion
+    y2 = -w0 / s.bearing_stiffness_gear
+    th2 = 0.0
+    th1 = (xs0 + y1 - y2 + s.base_radius_gear * th2) / s.base_radius_pinion
+    y[0] = th1 + s.drive_torque / s.shaft_stiffness_pinion
+    y[2] = th1
+    y[4] = th2
+    y[6] = th2 - s.load_torque_value / s.shaft_stiffness_gear
+    y[8] = y1
+    y[10] = y2
+    return y
+
+
+def table_arrays(mesh: MeshTable):
+    """(km, xs, period, interp code, breakpoints, share, sigma1, sigma2, eps) for the kernel."""
+    return (mesh.mesh_stiffness, mesh.static_te, float(mesh.period),
+            0 if mesh.interpolation == "linear" else 1, np.asarray(mesh.breakpoints, float),
+            mesh.load_share, mesh.stress_pinion, mesh.stress_gear, float(mesh.contact_ratio))
+
+
+def static_maxima(mesh: MeshTable, points_per_cycle: int) -> tuple[float, float, float]:
+    """Max static tooth-pair force per unit W0 and max static root stress per unit W0
+    (pinion, gear), over the pairs in contact at the same output positions the kernel
+    samples, so that a system at rest has dynamic factors of exactly 1."""
+    frac = np.arange(points_per_cycle) / points_per_cycle
+    pair = s1 = s2 = 0.0
+    for q in range(int(math.ceil(mesh.contact_ratio)) + 1):
+        share, sig1, sig2 = mesh.engagement(frac + q)
+        pair = max(pair, float(np.max(share)))
+        s1 = max(s1, float(np.max(share * sig1)))
+        s2 = max(s2, float(np.max(share * sig2)))
+    return pair, s1, s2
+
+
+def metrics_from_reductions(red: np.ndarray, status: np.ndarray, w0: np.ndarray,
+                            static: np.ndarray) -> dict[str, np.ndarray]:
+    """Vectorised over rows: ``red`` (n, N_RED), ``status`` (n,), ``w0`` (n,) in N,
+    ``static`` (n, 3) from :func:`static_maxima`. Failed points get NaN metrics."""
+    red = np.atleast_2d(red)
+    n = red[:, K.R_N]
+    ok = np.asarray(status) == K.OK
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_x = red[:, K.R_SUM_X] / n
+        var = np.maximum(red[:, K.R_SUM_X2] / n - mean_x ** 2, 0.0)
+        change = np.maximum(np.abs(red[:, K.R_MAX_W] - red[:, K.R_PRE_MAX_W]),
+                            np.abs(red[:, K.R_MIN_W] - red[:, K.R_PRE_MIN_W])) / w0
+        out = {
+            "df_pinion": red[:, K.R_MAX_S1] / (w0 * static[:, 1]),
+            "df_gear": red[:, K.R_MAX_S2] / (w0 * static[:, 2]),
+            "df_force": red[:, K.R_MAX_PAIR] / (w0 * static[:, 0]),
+            "max_mesh_force": red[:, K.R_MAX_W].copy(),
+            "min_mesh_force": red[:, K.R_MIN_W].copy(),
+            "mean_mesh_force": red[:, K.R_SUM_W] / n,
+            "dte_pp": red[:, K.R_MAX_X] - red[:, K.R_MIN_X],
+            "dte_rms": np.sqrt(var),
+            "max_bearing_force_pinion": red[:, K.R_MAX_FB1].copy(),
+            "max_bearing_force_gear": red[:, K.R_MAX_FB2].copy(),
+            "max_shaft_torque_pinion": red[:, K.R_MAX_T1].copy(),
+            "max_shaft_torque_gear": red[:, K.R_MAX_T2].copy(),
+            "separation_fraction": red[:, K.R_N_SEP] / n,
+            "backside_fraction": red[:, K.R_N_BACK] / n,
+            "regime_switches": red[:, K.R_SWITCHES].astype(np.int64),
+        }
+    settled = (red[:, K.R_PRE_N] > 0) & (change <= SETTLED_TOLERANCE) & ok
+    for key in out:
+        if out[key].dtype.kind == "f":
+            out[key][~ok] = np.nan
+    out["settled"] = settled
+    out["settle_change"] = np.where(red[:, K.R_PRE_N] > 0, change, np.nan)
+    out["steps"] = red[:, K.R_STEPS].astype(np.int64)
+    out["rejected_steps"] = red[:, K.R_REJECTED].astype(np.int64)
+    out["rhs_evals"] = red[:, K.R_NFEV].astype(np.int64)
+    out["max_error_estimate"] = red[:, K.R_MAX_ERR].copy()
+    out["located_switches"] = red[:, K.R_EVENTS].astype(np.int64)
+    return out
+
+
+def dyte_nan(metrics: dict, model: np.ndarray) -> None:
+    """Shaft torques do not exist in the DYTE model: NaN there (in place)."""
+    is_dyte = np.asarray(model) == "dyte"
+    for key in ("max_shaft_torque_pinion", "max_shaft_torque_gear"):
+        metrics[key] = np.where(is_dyte, np.nan, metrics[key])

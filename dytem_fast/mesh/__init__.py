@@ -1,0 +1,4 @@
+"""Mesh excitation tables and their sources."""
+from .table import MeshTable
+
+__all__ = ["MeshTable"]

@@ -1,0 +1,67 @@
+"""Undamped natural frequencies and mode shapes of the linearised model.
+
+With the mesh in contact and its stiffness at a constant value k_m, the six equations of
+motion (MODEL.md eq. 1-6) are ``M q'' + K q = 0`` for ``q = (thD, th1, th2, thL, y1, y2)``
+with ``M = diag(ID, I1, I2, IL, m1, m2)`` and
+
+    K = kt1 a a^T + kt2 b b^T + k1 e5 e5^T + k2 e6 e6^T + k_m g g^T,
+    a = e1 - e2,  b = e3 - e4,  g = R1 e2 - R2 e3 - e5 + e6
+
+(g is the gradient of the mesh deflection delta = R1 th1 - R2 th2 + y2 - y1). The
+generalised symmetric eigenproblem is solved in its mass-normalised form
+``M^-1/2 K M^-1/2``, so the frequencies are real and ascending; the first is the
+rigid-body zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .system import GearSystem
+
+DOF_NAMES = ("theta_drive", "theta_pinion", "theta_gear", "theta_load", "y_pinion", "y_gear")
+
+
+def matrices(system: GearSystem, mesh_stiffness: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(M, K, C) of the linearised 6-DOF model; C uses the damping at ``mesh_stiffness``."""
+    s = system
+    km = s.mesh.mean_stiffness if mesh_stiffness is None else float(mesh_stiffness)
+    M = np.diag([s.inertia_drive, s.inertia_pinion, s.inertia_gear, s.inertia_load,
+                 s.mass_pinion, s.mass_gear])
+    a = np.array([1.0, -1.0, 0, 0, 0, 0])
+    b = np.array([0, 0, 1.0, -1.0, 0, 0])
+    e5 = np.eye(6)[4]
+    e6 = np.eye(6)[5]
+    g = np.array([0, s.base_radius_pinion, -s.base_radius_gear, 0, -1.0, 1.0])
+    ct1, ct2 = s.shaft_damping_values
+    cm = s.mesh_damping if s.mesh_damping is not None else 2 * s.mesh_damping_ratio * np.sqrt(km * s.mesh_mass)
+    K = (s.shaft_stiffness_pinion * np.outer(a, a) + s.shaft_stiffness_gear * np.outer(b, b)
+         + s.bearing_stiffness_pinion * np.outer(e5, e5) + s.bearing_stiffness_gear * np.outer(e6, e6)
+         + km * np.outer(g, g))
+    C = (ct1 * np.outer(a, a) + ct2 * np.outer(b, b) + s.bearing_damping_pinion * np.outer(e5, e5)
+         + s.bearing_damping_gear * np.outer(e6, e6) + cm * np.outer(g, g))
+    return M, K, C
+
+
+def modes(system: GearSystem, mesh_stiffness: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies (rad/s, ascending, 6) and mass-normalised mode shapes (6 x 6,
+    one column per mode, ``phi^T M phi = I``), at the mean mesh stiffness by default."""
+    M, K, _ = matrices(system, mesh_stiffness)
+    minv_half = np.diag(1.0 / np.sqrt(np.diag(M)))
+    w2, v = np.linalg.eigh(minv_half @ K @ minv_half)
+    w2 = np.clip(w2, 0.0, None)
+    return np.sqrt(w2), minv_half @ v
+
+
+def natural_frequencies(system: GearSystem, mesh_stiffness: float | None = None) -> np.ndarray:
+    """The 6 undamped natural frequencies in rad/s, ascending (the first is the rigid-body
+    zero), at ``mesh_stiffness`` (N/m; default the time mean of the mesh table)."""
+    return modes(system, mesh_stiffness)[0]
+
+
+def resonance_speeds(system: GearSystem, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pinion speeds (rpm) at which the mesh frequency z1 n/60 and its half coincide with
+    each natural frequency ``omega`` (rad/s)."""
+    f = np.asarray(omega) / (2 * np.pi)
+    n_mesh = 60.0 * f / system.teeth_pinion
+    return n_mesh, 2.0 * n_mesh

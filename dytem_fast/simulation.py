@@ -1,0 +1,120 @@
+"""One operating point: :func:`simulate` runs the kernel and returns a :class:`Response`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from .kernel import dopri5 as K
+from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings, check_rpm,
+                          initial_state, metrics_from_reductions, params_vector, static_maxima,
+                          table_arrays)
+from .system import GearSystem
+
+#: History column -> unit (``Response.history``).
+HISTORY_UNITS = {
+    "time": "s", "position": "mesh cycles", "mesh_force": "N", "tooth_force": "N",
+    "root_stress_pinion": "Pa", "root_stress_gear": "Pa", "dte": "m",
+    "y_pinion": "m", "y_gear": "m", "bearing_force_pinion": "N", "bearing_force_gear": "N",
+    "shaft_torque_pinion": "N*m", "shaft_torque_gear": "N*m", "regime": "-",
+    "mesh_stiffness": "N/m", "static_te": "m",
+}
+_HIST_INDEX = {
+    "time": K.H_TIME, "position": K.H_POS, "mesh_force": K.H_W, "tooth_force": K.H_TOOTH,
+    "root_stress_pinion": K.H_S1, "root_stress_gear": K.H_S2, "dte": K.H_DTE,
+    "y_pinion": K.H_Y1, "y_gear": K.H_Y2, "bearing_force_pinion": K.H_FB1,
+    "bearing_force_gear": K.H_FB2, "shaft_torque_pinion": K.H_T1, "shaft_torque_gear": K.H_T2,
+    "regime": K.H_REGIME, "mesh_stiffness": K.H_KM, "static_te": K.H_XS,
+}
+
+
+@dataclass
+class Response:
+    """Result of one operating point.
+
+    ``metrics``: the dynamic factors and other reductions over the recording window
+    (names and units in :data:`dytem_fast.kernel.pack.METRIC_UNITS`), plus ``status``
+    and ``message``. ``history``: one row per output point of the recording window
+    (units in :data:`HISTORY_UNITS`), or None when not kept. ``tooth_force`` and the root
+    stresses of the history belong to one tracked tooth pair: the pair that enters
+    contact at the start of the recording window (zero outside its engagement).
+    """
+
+    system: GearSystem
+    rpm: float
+    settings: Settings
+    metrics: dict
+    history: pd.DataFrame | None = None
+    units: dict = field(default_factory=lambda: dict(METRIC_UNITS))
+
+    @property
+    def ok(self) -> bool:
+        return self.metrics["status"] == "ok"
+
+    def plot(self, ax=None):
+        """Mesh force and bearing forces against contact point (the paper's Figs. 6-8)."""
+        from .plots import plot_history
+
+        return plot_history(self, ax=ax)
+
+
+def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str = "dytem",
+             start: str = "steady", settle_cycles: int = 100, record_cycles: int = 20,
+             points_per_cycle: int = 50, solver: str = "adaptive", rtol: float = 1e-6,
+             atol: float = 1e-12, substeps: int = 8, max_step: float = 0.25,
+             max_steps: int | None = None, locate_switches: bool = True,
+             breakpoints: bool = True, history: bool = True) -> Response:
+    """Simulate the gear system at pinion speed ``rpm`` (rev/min).
+
+    method: ``"ste"`` (time-varying k_m and c_m, MODEL.md eq. 14) or ``"approximate"``
+      (constant k = 1/mean(1/k_m), eq. 22-24).
+    model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10).
+    start: ``"steady"`` (static deflections, zero velocities) or ``"transient"`` (all zero,
+      torques applied as steps at t = 0).
+    settle_cycles, record_cycles: mesh cycles run before recording, and recorded.
+    points_per_cycle: output points per mesh cycle (the paper's 50 "contact points").
+    solver: ``"adaptive"`` (error control with rtol/atol, dense output at the output
+      points) or ``"fixed"`` (``substeps`` equal steps per output interval; the embedded
+      error estimate is still computed, its maximum reported as ``max_error_estimate``).
+    max_step: largest step, in mesh cycles. max_steps: attempted-step budget (default
+      20000 per mesh cycle); a run that exhausts it ends with status ``max_steps``.
+    locate_switches, breakpoints: the discontinuity handling of the kernel (module
+      docstring of :mod:`dytem_fast.kernel.dopri5`); on by default.
+    history: keep the time history of the recording window.
+    """
+    settings = Settings(method=method, model=model, start=start, settle_cycles=settle_cycles,
+                        record_cycles=record_cycles, points_per_cycle=points_per_cycle,
+                        solver=solver, rtol=rtol, atol=atol, substeps=substeps,
+                        max_step=max_step, max_steps=max_steps,
+                        locate_switches=locate_switches, breakpoints=breakpoints)
+    rpm = check_rpm(rpm)
+    p = params_vector(system, rpm, settings)
+    y0 = initial_state(system, settings)
+    km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)
+    n_rec = settings.record_cycles * settings.points_per_cycle
+    hist = np.zeros((n_rec if history else 0, K.N_HIST))
+    red = np.zeros(K.N_RED)
+    status = K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                         settings.settle_cycles, settings.record_cycles,
+                         settings.points_per_cycle, int(settings.solver == "fixed"),
+                         settings.substeps, settings.rtol, settings.atol,
+                         settings.max_step / p[K.P_FMESH], settings.step_budget,
+                         int(settings.locate_switches), int(settings.breakpoints), red, hist)
+    static = np.array([static_maxima(system.mesh, settings.points_per_cycle)])
+    m = metrics_from_reductions(red[None, :], np.array([status]),
+                                np.array([system.static_load]), static)
+    metrics = {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
+    if model == "dyte":
+        metrics["max_shaft_torque_pinion"] = float("nan")
+        metrics["max_shaft_torque_gear"] = float("nan")
+    metrics["status"] = STATUS_NAMES[status]
+    metrics["message"] = STATUS_MESSAGES[status]
+    frame = None
+    if history:
+        rows = int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N])
+        frame = pd.DataFrame({name: hist[:rows, idx] for name, idx in _HIST_INDEX.items()})
+        frame["regime"] = frame["regime"].astype(np.int8)
+        frame.attrs["units"] = dict(HISTORY_UNITS)
+    return Response(system, rpm, settings, metrics, frame)
