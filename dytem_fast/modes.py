@@ -60,8 +60,10 @@ def natural_frequencies(system: GearSystem, mesh_stiffness: float | None = None)
 
 
 def resonance_speeds(system: GearSystem, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pinion speeds (rpm) at which the mesh frequency z1 n/60 and its half coincide with
-    each natural frequency ``omega`` (rad/s)."""
+    """Pinion speeds (rpm) at which each natural frequency ``omega`` (rad/s) is met by the
+    mesh frequency z1 n/60 (first array), and by its second harmonic, i.e. the mesh
+    frequency is half the natural frequency (second array: the "subharmonic" peaks the
+    paper finds at half the resonance speed, e.g. System A near 6000 rpm)."""
     f = np.asarray(omega) / (2 * np.pi)
     n_mesh = 60.0 * f / system.teeth_pinion
-    return n_mesh, 2.0 * n_mesh
+    return n_mesh, 0.5 * n_mesh

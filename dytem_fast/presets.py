@@ -6,8 +6,22 @@ stiffness and damping of Table 2. Values are the paper's (lb, in, s) converted w
 1 lbf = 4.4482216152605 N and 1 in = 0.0254 m.
 
 The mesh is a rectangular stiffness wave of contact ratio 1.56 whose time mean is the
-paper's 1.477e6 lb/in (2.58662e8 N/m), double/single stiffness ratio 2, with the STE of a
-perfect involute at the nominal load (MODEL.md section 6).
+paper's 1.477e6 lb/in (2.58662e8 N/m), with the STE of a perfect involute at the nominal
+load (MODEL.md section 6). The paper does not give its STE curve (it came from the
+program STEP), and the double/single stiffness ratio of the wave sets the excitation
+amplitude (STE peak-to-peak W0 (1/k_s - 1/k_d)), so the ratio is a modelling choice
+that the results depend on; ``STIFFNESS_RATIO`` = 1.5 is ours:
+
+* 2 (identical pairs, the ideal wave) gives an STE peak-to-peak of 6.9 um, tooth
+  separation over 40 % of the cycle and dynamic factors above 5;
+* 1.5 gives 3.8 um; the geometry-based table of the Table 1 pair
+  (``MeshTable.from_geometry(dytem_fast.mesh.geometry.kubo1991(), W0)``) gives a
+  max/min stiffness ratio of 1.8 and 4.7 um (5.6 um when scaled to the paper's mean
+  stiffness), with sharp pair entries and exits.
+
+With 1.5 the five systems show every qualitative finding of the paper (MODEL.md
+section 9, checked in tests/test_sweep.py); the curves of the other two excitations are
+in the issue notes.
 
 >>> from dytem_fast.presets import ozguven1991
 >>> sys_a = ozguven1991("A")
@@ -51,6 +65,7 @@ TABLE2_FREQUENCIES = {
 
 MEAN_MESH_STIFFNESS = 1.477e6 * _LIN_STIFF  # N/m
 CONTACT_RATIO = 1.56
+STIFFNESS_RATIO = 1.5  # double / single contact stiffness of the preset mesh wave
 BASE_RADIUS = 0.047  # m (base diameter 94 mm)
 BACKLASH = 0.1e-3  # m
 TEETH = 25
@@ -65,7 +80,7 @@ def ozguven1991(name: str) -> GearSystem:
         raise ValidationError("preset", name, f"unknown preset; known: {', '.join(NAMES)}")
     kb, kt1, kt2, cb = TABLE2[key]
     torque = 954.8 * _TORQUE
-    mesh = MeshTable.rectangular(MEAN_MESH_STIFFNESS, CONTACT_RATIO, 2.0, torque / BASE_RADIUS)
+    mesh = MeshTable.rectangular(MEAN_MESH_STIFFNESS, CONTACT_RATIO, STIFFNESS_RATIO, torque / BASE_RADIUS)
     return GearSystem(
         inertia_drive=0.051 * _INERTIA,
         inertia_pinion=0.0102 * _INERTIA,

@@ -671,6 +671,37 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     return status
 
 
+# ============================================================ sweep drivers
+@njit(**JIT)
+def run_block(points, params, y0s, table_id, km_all, xs_all, tab_off, tab_n, periods, interps,
+              bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
+              locate, use_bp, red_out, status_out):
+    """Run the grid points listed in ``points`` one after the other (GIL released).
+
+    Point i uses parameter row ``params[i]``, initial state ``y0s[i]`` and mesh table
+    ``table_id[i]`` (tables concatenated in ``*_all`` with offsets and sizes). Each
+    point writes only its own rows of ``red_out`` and ``status_out``: threads running
+    disjoint blocks never share an output element, so results do not depend on the
+    thread count or on the blocking.
+    """
+    nh = np.empty((0, N_HIST))
+    for q in range(points.size):
+        i = points[q]
+        tb = table_id[i]
+        o = tab_off[tb]
+        nt = tab_n[tb]
+        bo = bp_off[tb]
+        eo = eng_off[tb]
+        ne = eng_n[tb]
+        hmax = hmax_cycles / params[i, P_FMESH]
+        status_out[i] = run_point(
+            params[i], km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
+            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
+            eng_all[2, eo:eo + ne], eps_all[tb], y0s[i], n_settle, n_record, ppc, fixed,
+            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red_out[i], nh)
+
+
 # ============================================================ parallel sweep driver
 @njit(parallel=True, **JIT)
 def run_many(params, y0s, table_id, km_all, xs_all, tab_off, tab_n, periods, interps,

@@ -217,6 +217,15 @@ class MeshTable:
                                contact_ratio=contact_ratio, interpolation="linear",
                                source="sinusoid", rebuild=("sinusoid", kwargs))
 
+    @classmethod
+    def from_geometry(cls, pair, static_load: float, **options) -> "MeshTable":
+        """Table computed from gear geometry (tooth-pair stiffness by the potential-energy
+        method, loaded STE with modifications and errors, ISO root stress): see
+        :func:`dytem_fast.mesh.build.from_geometry` for the options and references."""
+        from .build import from_geometry
+
+        return from_geometry(pair, static_load, **options)
+
     # --------------------------------------------------------------------- derived
     @property
     def samples(self) -> int:

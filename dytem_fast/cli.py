@@ -1,0 +1,236 @@
+"""The ``dytem`` command line: thin commands that parse, call the library, and print.
+
+Heavy modules (numba, pandas, matplotlib, pint) are imported inside the commands, so
+``dytem --version`` and ``dytem --help`` stay fast. Bad input (a
+:class:`~dytem_fast.errors.ValidationError`) prints ``error: <key> = <value>: <rule>`` on
+stderr and exits with code 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import __version__
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  help="Dynamic factors, transmission error, bearing forces and shaft torques "
+                       "of a spur-gear drive (Ozguven's six-degree-of-freedom DYTEM model).")
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"dytem_fast {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")):
+    pass
+
+
+def _guard(func):
+    """Map ValidationError to exit code 2 with its message, and Ctrl-C to exit 130."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        from .errors import ValidationError
+
+        try:
+            return func(*args, **kwargs)
+        except ValidationError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2)
+        except KeyboardInterrupt:
+            typer.echo("interrupted", err=True)
+            raise typer.Exit(130)
+
+    return wrapper
+
+
+def _fmt(value, unit: str) -> str:
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.6g}" + ("" if unit in ("-", "") else f" {unit}")
+    return str(value)
+
+
+# ----------------------------------------------------------------------- modes
+@app.command()
+@_guard
+def modes(system: str = typer.Argument(..., help="Preset name (ozguven1991-A .. -E) or system TOML file.")):
+    """Natural frequencies (rad/s, Hz) and the pinion speeds at which the mesh frequency
+    z1*n/60 equals each one, and at which it equals half of it (the subharmonic
+    resonance, where the second mesh harmonic meets the mode)."""
+    import numpy as np
+
+    from .config import load_system
+    from .modes import modes as modal, resonance_speeds
+
+    sys_ = load_system(system)
+    omega, shapes = modal(sys_)
+    n_mesh, n_half = resonance_speeds(sys_, omega)
+    typer.echo(f"{sys_.name or system}: mean mesh stiffness {sys_.mesh.mean_stiffness:.6g} N/m, "
+               f"z1 = {sys_.teeth_pinion}")
+    typer.echo(f"{'mode':>4} {'omega (rad/s)':>14} {'f (Hz)':>11} {'n: f_mesh=f (rpm)':>18} "
+               f"{'n: f_mesh=f/2 (rpm)':>20}  largest participation")
+    from .modes import DOF_NAMES
+
+    from .modes import matrices
+
+    sqrt_m = np.sqrt(np.diag(matrices(sys_)[0]))
+    for i, w in enumerate(omega):
+        dof = DOF_NAMES[int(np.argmax(np.abs(shapes[:, i]) * sqrt_m))]  # kinetic-energy share
+        if w < 1e-6 * omega[-1]:
+            typer.echo(f"{i + 1:>4} {0.0:>14.1f} {0.0:>11.2f} {'-':>18} {'-':>20}  rigid-body rotation")
+            continue
+        typer.echo(f"{i + 1:>4} {w:>14.1f} {w / 2 / np.pi:>11.2f} {n_mesh[i]:>18.0f} {n_half[i]:>20.0f}  {dof}")
+
+
+# ------------------------------------------------------------------------- run
+@app.command()
+@_guard
+def run(system: str = typer.Argument(..., help="Preset name or system TOML file."),
+        rpm: float = typer.Option(..., "--rpm", help="Pinion speed (rev/min)."),
+        output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the history (.parquet or .csv)."),
+        plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of mesh and bearing forces (.png, .pdf, .svg)."),
+        method: str = typer.Option("ste", help="ste or approximate."),
+        model: str = typer.Option("dytem", help="dytem (6 DOF) or dyte (gear pair only)."),
+        start: str = typer.Option("steady", help="steady or transient."),
+        settle_cycles: int = typer.Option(100, help="Mesh cycles before recording."),
+        record_cycles: int = typer.Option(20, help="Mesh cycles recorded."),
+        points_per_cycle: int = typer.Option(50, help="Output points per mesh cycle."),
+        solver: str = typer.Option("adaptive", help="adaptive or fixed."),
+        rtol: float = typer.Option(1e-6, help="Relative tolerance (adaptive)."),
+        atol: float = typer.Option(1e-12, help="Absolute tolerance, SI units of the states."),
+        substeps: int = typer.Option(8, help="Steps per output interval (fixed solver).")):
+    """Simulate one operating point and print its metrics."""
+    from .config import load_system
+    from .kernel.pack import METRIC_UNITS
+    from .simulation import HISTORY_UNITS, simulate
+
+    sys_ = load_system(system)
+    resp = simulate(sys_, rpm, method=method, model=model, start=start,
+                    settle_cycles=settle_cycles, record_cycles=record_cycles,
+                    points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
+                    substeps=substeps, history=output is not None or plot is not None)
+    typer.echo(f"{sys_.name or system} at {rpm:g} rev/min "
+               f"(mesh frequency {sys_.mesh_frequency(rpm):.6g} Hz, W0 = {sys_.static_load:.6g} N)")
+    for key, val in resp.metrics.items():
+        if key == "message" and not val:
+            continue
+        typer.echo(f"  {key:<26} {_fmt(val, METRIC_UNITS.get(key, '-'))}")
+    if output is not None:
+        hist = resp.history
+        if output.suffix == ".csv":
+            hist.to_csv(output, index=False)
+        else:
+            from .results import write_results
+
+            hist.attrs["units"] = dict(HISTORY_UNITS)
+            write_results(hist, output, settings={"system": sys_.name, "rpm": rpm})
+        typer.echo(f"history: {output} ({len(hist)} rows)")
+    if plot is not None:
+        ax = resp.plot()
+        ax.figure.savefig(plot, dpi=130)
+        typer.echo(f"figure: {plot}")
+    if not resp.ok:
+        raise typer.Exit(1)
+
+
+# ----------------------------------------------------------------------- sweep
+def _progress_bar():
+    """A rich progress bar on a terminal (points, points/s, ETA); None otherwise."""
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                               TimeElapsedColumn, TimeRemainingColumn)
+
+    bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("{task.fields[rate]} points/s"), TimeElapsedColumn(),
+                   TextColumn("ETA"), TimeRemainingColumn(), transient=False)
+    task = bar.add_task("sweep", total=1, rate="-")
+    t0 = time.perf_counter()
+
+    def update(done, total):
+        dt = time.perf_counter() - t0
+        bar.update(task, completed=done, total=total, rate=f"{done / dt:.1f}" if dt > 0 else "-")
+
+    return bar, update
+
+
+@app.command()
+@_guard
+def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
+          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Results file (.parquet); default: the file's `output`."),
+          threads: Optional[int] = typer.Option(None, "--threads", help="Worker threads (default: all cores)."),
+          yes: bool = typer.Option(False, "--yes", "-y", help="Run grids above the size limit without asking.")):
+    """Run a sweep file on all cores and write its results to Parquet."""
+    from .config import MAX_POINTS_WITHOUT_CONFIRMATION, load_sweep
+    from .results import write_results
+    from .sweeper import build_grid, results_frame, run_grid
+    from .kernel.pack import Settings
+
+    spec = load_sweep(sweep_file)
+    out = output or spec.output
+    if out.suffix != ".parquet":
+        from .errors import ValidationError
+
+        raise ValidationError("output", str(out), "results are written as a .parquet file")
+    n = spec.n_points
+    if n > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
+        typer.echo(f"{sweep_file}: {n} points (limit without --yes: "
+                   f"{MAX_POINTS_WITHOUT_CONFIRMATION}); rerun with --yes to start.", err=True)
+        raise typer.Exit(2)
+    settings = Settings(**spec.settings)
+    grid = build_grid(spec.systems, spec.rpm, vary=spec.vary, settings=settings,
+                      method=spec.methods, model=spec.models)
+    bar, update = _progress_bar()
+    t0 = time.perf_counter()
+    if bar is not None:
+        with bar:
+            red, status = run_grid(grid, threads=threads, progress=update)
+    else:
+        red, status = run_grid(grid, threads=threads)
+    wall = time.perf_counter() - t0
+    df = results_frame(grid, red, status)
+    write_results(df, out, sweep_text=spec.text, settings=dict(settings.__dict__))
+    failed = int((df["status"].astype(str) != "ok").sum())
+    unsettled = int((~df["settled"]).sum())
+    typer.echo(f"{spec.title}: {len(df)} points in {wall:.1f} s ({len(df) / wall:.1f} points/s), "
+               f"{failed} failed, {unsettled} not settled -> {out}")
+    if failed:
+        for _, row in df[df["status"].astype(str) != "ok"].head(5).iterrows():
+            typer.echo(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: {row['message']}", err=True)
+
+
+# ------------------------------------------------------------------------ plot
+@app.command()
+@_guard
+def plot(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`."),
+         output: Optional[Path] = typer.Option(None, "-o", "--output", help="Figure file (.png, .pdf, .svg); default beside the results."),
+         title: Optional[str] = typer.Option(None, help="Figure title.")):
+    """Dynamic factor against pinion speed (pinion and gear panels), or heat maps for a
+    speed x parameter sweep."""
+    from .plots import plot_results
+    from .results import read_results
+
+    df = read_results(results)
+    out = output or results.with_suffix(".png")
+    plot_results(df, out, title=title)
+    typer.echo(f"figure: {out}")
+
+
+def main():
+    app()
+
+
+if __name__ == "__main__":
+    main()

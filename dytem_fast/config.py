@@ -1,0 +1,344 @@
+"""TOML files: gear systems and sweeps. Plain numbers are SI; strings carry units.
+
+System file (every key optional when ``preset`` is given)::
+
+    preset = "ozguven1991-C"          # start from a preset ...
+    name = "C, stiffer bearings"
+    bearing_stiffness = "2e7 lbf/in"   # ... and override (names: system.OVERRIDES)
+    [mesh]                             # optional: replace the mesh excitation
+    kind = "rectangular"               # rectangular | sinusoid | file | geometry
+    mean_stiffness = "1.477e6 lbf/in"
+    contact_ratio = 1.56
+
+Sweep file::
+
+    title = "Bearing stiffness study"
+    output = "results/bearings.parquet"
+    rpm = { start = 4000, stop = 16000, step = 250 }   # or a list
+    [settings]                          # solver settings, as simulate()
+    settle_cycles = 100
+    [[case]]                            # one or more systems
+    name = "C"
+    system = "ozguven1991-C"            # preset name or system file (relative path)
+    model = "dytem"                     # or "dyte"
+    set = { bearing_damping = "100 lbf*s/in" }   # inline overrides
+    [vary]                              # Cartesian product with rpm
+    bearing_stiffness = { start = 1e8, stop = 1e10, num = 5, spacing = "log" }
+    # parameters varied together: names joined by "+", a list of value lists
+    "shaft_stiffness_pinion+shaft_stiffness_gear" = [[1920.7, 3389.5], [19207, 33895]]
+
+Unknown keys are errors; every error names the key, the value and the rule.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ValidationError
+from .units import to_si
+
+MESH_KINDS = ("rectangular", "sinusoid", "file", "geometry")
+SETTINGS_KEYS = ("method", "model", "start", "settle_cycles", "record_cycles", "points_per_cycle",
+                 "solver", "rtol", "atol", "substeps", "max_step", "max_steps",
+                 "locate_switches", "breakpoints")
+#: the grid-size limit above which the CLI asks for --yes
+MAX_POINTS_WITHOUT_CONFIRMATION = 100_000
+
+
+def read_toml(path: str | Path) -> tuple[dict, str]:
+    path = Path(path)
+    if not path.is_file():
+        raise ValidationError("file", str(path), "file not found")
+    text = path.read_text()
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise ValidationError("file", str(path), f"is not valid TOML ({exc})") from None
+
+
+# ------------------------------------------------------------------------ systems
+def system_from_mapping(data: dict, base_dir: Path | None = None, where: str = ""):
+    """A GearSystem from a parsed system mapping (see the module docstring)."""
+    from .presets import preset
+    from .system import _FIELDS, OVERRIDES, GearSystem
+
+    data = dict(data)
+    pre = data.pop("preset", None)
+    name = data.pop("name", None)
+    mesh_spec = data.pop("mesh", None)
+    gears_spec = data.pop("gears", None)
+    for key in data:
+        if key not in OVERRIDES:
+            raise ValidationError(f"{where}{key}", data[key],
+                                  f"unknown key; known: preset, name, mesh, gears, {', '.join(sorted(OVERRIDES))}")
+    if pre is not None:
+        if not isinstance(pre, str):
+            raise ValidationError(f"{where}preset", pre, "must be a preset name such as 'ozguven1991-C'")
+        system = preset(pre)
+        if mesh_spec is not None or gears_spec is not None:
+            w0 = to_si(data.get("drive_torque", system.drive_torque), "N*m", f"{where}drive_torque") \
+                / system.base_radius_pinion
+            system = system.with_mesh(_mesh_from_mapping(mesh_spec, gears_spec, w0, base_dir, where))
+        system = system.replace(**data) if data else system
+    else:
+        required = [f for f, (_, rule) in _FIELDS.items() if not rule.endswith("?")
+                    and f not in ("shaft_damping_ratio", "mesh_damping_ratio", "backlash")]
+        values = {}
+        for key, val in data.items():
+            unit, targets = OVERRIDES[key]
+            for t in targets:
+                values[t] = val if _FIELDS[t][1] == "int" else to_si(val, unit, f"{where}{key}")
+        missing = [f for f in required if f not in values]
+        if missing:
+            raise ValidationError(f"{where}{missing[0]}", None,
+                                  f"missing (no preset given); also needed: {', '.join(missing[1:]) or '-'}")
+        if mesh_spec is None and gears_spec is None:
+            raise ValidationError(f"{where}mesh", None, "missing: a [mesh] table (or a preset) is needed")
+        w0 = values["drive_torque"] / values["base_radius_pinion"]
+        values["mesh"] = _mesh_from_mapping(mesh_spec, gears_spec, w0, base_dir, where)
+        system = GearSystem(**values)
+    if name is not None:
+        system = system.replace(name=str(name))
+    return system
+
+
+def _mesh_from_mapping(spec, gears, static_load: float, base_dir, where: str):
+    from .mesh.table import MeshTable
+
+    if spec is None:
+        spec = {"kind": "geometry"}
+    if not isinstance(spec, dict):
+        raise ValidationError(f"{where}mesh", spec, "must be a table")
+    spec = dict(spec)
+    kind = spec.pop("kind", "geometry" if gears is not None else None)
+    if kind not in MESH_KINDS:
+        raise ValidationError(f"{where}mesh.kind", kind, f"must be one of {', '.join(MESH_KINDS)}")
+    units = {"mean_stiffness": "N/m", "te_amplitude": "m", "te_phase": "rad",
+             "contact_ratio": "", "stiffness_ratio": "", "stiffness_amplitude": "",
+             "stress_pinion": "Pa/N", "stress_gear": "Pa/N", "samples": ""}
+    allowed = {"rectangular": ("mean_stiffness", "contact_ratio", "stiffness_ratio", "stress_pinion", "stress_gear"),
+               "sinusoid": ("mean_stiffness", "stiffness_amplitude", "te_amplitude", "te_phase",
+                            "contact_ratio", "samples"),
+               "file": ("path", "contact_ratio", "interpolation"),
+               "geometry": ()}[kind]
+    for key in spec:
+        if key not in allowed:
+            raise ValidationError(f"{where}mesh.{key}", spec[key],
+                                  f"unknown key for kind = '{kind}'; known: {', '.join(allowed) or '-'}")
+    if kind == "file":
+        if "path" not in spec:
+            raise ValidationError(f"{where}mesh.path", None, "missing: the table file to read")
+        p = Path(spec["path"])
+        if base_dir is not None and not p.is_absolute():
+            p = base_dir / p
+        table = MeshTable.read(p, contact_ratio=spec.get("contact_ratio"),
+                               interpolation=spec.get("interpolation"))
+        return table.at_load(static_load) if table.rebuild else _require_load(table, static_load, where)
+    if kind == "geometry":
+        from .mesh.build import geometry_from_mapping
+
+        if gears is None:
+            raise ValidationError(f"{where}gears", None, "missing: mesh kind 'geometry' needs a [gears] table")
+        return geometry_from_mapping(gears).table(static_load)
+    kw = {}
+    for key, val in spec.items():
+        kw[key] = int(val) if key == "samples" else to_si(val, units[key], f"{where}mesh.{key}")
+    for key in ("mean_stiffness", "contact_ratio") if kind == "rectangular" else ("mean_stiffness",):
+        if key not in kw:
+            raise ValidationError(f"{where}mesh.{key}", None, f"missing (needed for kind = '{kind}')")
+    return getattr(MeshTable, kind)(static_load=static_load, **kw)
+
+
+def _require_load(table, static_load, where):
+    if not math.isclose(table.static_load, static_load, rel_tol=1e-9):
+        raise ValidationError(f"{where}mesh.path", table.source,
+                              f"the table holds the STE at {table.static_load:g} N but the system's "
+                              f"static load TD/R1 is {static_load:g} N")
+    return table
+
+
+def load_system(spec: str | Path, base_dir: Path | None = None):
+    """A GearSystem from a preset name (``ozguven1991-A``) or a system TOML file."""
+    from .presets import NAMES, preset
+
+    s = str(spec)
+    if s in NAMES or s.upper() in "ABCDE" and len(s) == 1:
+        return preset(s if s in NAMES else f"ozguven1991-{s.upper()}")
+    path = Path(s)
+    if base_dir is not None and not path.is_absolute():
+        path = base_dir / path
+    if path.suffix != ".toml":
+        raise ValidationError("system", s, f"must be a preset ({', '.join(NAMES)}) or a .toml file")
+    data, _ = read_toml(path)
+    return system_from_mapping(data, path.parent)
+
+
+# ------------------------------------------------------------------------- sweeps
+@dataclass
+class SweepSpec:
+    """A parsed, validated sweep file."""
+
+    path: Path
+    text: str
+    title: str
+    output: Path
+    systems: dict
+    models: dict
+    methods: dict
+    rpm: np.ndarray
+    vary: dict
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        """Points of the grid: systems x rpm x the product of the vary lists."""
+        n = len(self.systems) * self.rpm.size
+        for vals in self.vary.values():
+            n *= len(vals)
+        return n
+
+
+def _values(key: str, spec, unit: str) -> list:
+    """A list of values from a list or {start, stop, step} / {start, stop, num, spacing}."""
+    if isinstance(spec, list):
+        if not spec:
+            raise ValidationError(key, spec, "needs at least one value")
+        return [to_si(v, unit, key) for v in spec]
+    if isinstance(spec, dict):
+        unknown = set(spec) - {"start", "stop", "step", "num", "spacing"}
+        if unknown:
+            raise ValidationError(f"{key}.{sorted(unknown)[0]}", spec[sorted(unknown)[0]],
+                                  "unknown key; known: start, stop, step, num, spacing")
+        for k in ("start", "stop"):
+            if k not in spec:
+                raise ValidationError(f"{key}.{k}", None, "missing")
+        start = to_si(spec["start"], unit, f"{key}.start")
+        stop = to_si(spec["stop"], unit, f"{key}.stop")
+        if "step" in spec:
+            step = to_si(spec["step"], unit, f"{key}.step")
+            if step <= 0:
+                raise ValidationError(f"{key}.step", spec["step"], "must be > 0")
+            if stop < start:
+                raise ValidationError(f"{key}.stop", spec["stop"], "must be >= start")
+            count = math.floor((stop - start) / step + 1e-9) + 1
+            if count > 10_000_000:
+                raise ValidationError(f"{key}.step", spec["step"], f"gives {count} values; at most 1e7")
+            return list(start + step * np.arange(count))
+        num = spec.get("num")
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise ValidationError(f"{key}.num", num, "must be a whole number >= 1 (or give step)")
+        if num > 10_000_000:
+            raise ValidationError(f"{key}.num", num, "at most 1e7 values")
+        spacing = spec.get("spacing", "linear")
+        if spacing == "log":
+            if start <= 0 or stop <= 0:
+                raise ValidationError(f"{key}.start", spec["start"], "log spacing needs start, stop > 0")
+            return list(np.geomspace(start, stop, num))
+        if spacing != "linear":
+            raise ValidationError(f"{key}.spacing", spacing, "must be 'linear' or 'log'")
+        return list(np.linspace(start, stop, num))
+    return [to_si(spec, unit, key)]
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Parse and validate a sweep file (nothing is computed)."""
+    from .system import OVERRIDES
+
+    path = Path(path)
+    data, text = read_toml(path)
+    known = {"title", "output", "rpm", "settings", "case", "vary"}
+    for key in data:
+        if key not in known:
+            raise ValidationError(key, data[key], f"unknown key; known: {', '.join(sorted(known))}")
+    title = str(data.get("title", path.stem))
+    output = Path(data.get("output", f"results/{path.stem}.parquet"))
+    if not output.is_absolute():
+        output = Path.cwd() / output
+    if "rpm" not in data:
+        raise ValidationError("rpm", None, "missing: pinion speeds as a list or {start, stop, step}")
+    rpm = np.array(_values("rpm", data["rpm"], ""), dtype=float)
+    if np.any(~np.isfinite(rpm)) or np.any(rpm <= 0):
+        raise ValidationError("rpm", data["rpm"], "every speed must be a finite number > 0 (rev/min)")
+    settings = data.get("settings", {})
+    if not isinstance(settings, dict):
+        raise ValidationError("settings", settings, "must be a table")
+    for key in settings:
+        if key not in SETTINGS_KEYS:
+            raise ValidationError(f"settings.{key}", settings[key],
+                                  f"unknown key; known: {', '.join(SETTINGS_KEYS)}")
+    cases = data.get("case")
+    if not isinstance(cases, list) or not cases:
+        raise ValidationError("case", cases, "needs at least one [[case]] with a system")
+    systems, models, methods = {}, {}, {}
+    for i, case in enumerate(cases):
+        where = f"case[{i}]"
+        if not isinstance(case, dict):
+            raise ValidationError(where, case, "must be a table")
+        unknown = set(case) - {"name", "system", "model", "method", "set"}
+        if unknown:
+            k = sorted(unknown)[0]
+            raise ValidationError(f"{where}.{k}", case[k], "unknown key; known: name, system, model, method, set")
+        if "system" not in case:
+            raise ValidationError(f"{where}.system", None, "missing: a preset name or a system file")
+        system = load_system(case["system"], path.parent)
+        if "set" in case:
+            if not isinstance(case["set"], dict):
+                raise ValidationError(f"{where}.set", case["set"], "must be a table of overrides")
+            for k in case["set"]:
+                if k not in OVERRIDES:
+                    raise ValidationError(f"{where}.set.{k}", case["set"][k],
+                                          f"unknown parameter; known: {', '.join(sorted(OVERRIDES))}")
+            system = system.replace(**case["set"])
+        name = str(case.get("name", case["system"]))
+        if name in systems:
+            raise ValidationError(f"{where}.name", name, "two cases have the same name")
+        systems[name] = system.replace(name=name)
+        models[name] = case.get("model", settings.get("model", "dytem"))
+        methods[name] = case.get("method", settings.get("method", "ste"))
+    vary = {}
+    raw_vary = data.get("vary", {})
+    if not isinstance(raw_vary, dict):
+        raise ValidationError("vary", raw_vary, "must be a table parameter = values")
+    for key, spec in raw_vary.items():
+        names = key.split("+")
+        for name in names:
+            if name not in OVERRIDES:
+                raise ValidationError(f"vary.{key}", spec, f"unknown parameter {name!r}; known: {', '.join(sorted(OVERRIDES))}")
+        if len(names) == 1:
+            vary[key] = _values(f"vary.{key}", spec, OVERRIDES[key][0])
+            continue
+        if not isinstance(spec, list) or not spec:
+            raise ValidationError(f"vary.{key}", spec, f"parameters varied together need a list of [{', '.join(names)}] values")
+        rows = []
+        for row in spec:
+            if not isinstance(row, list) or len(row) != len(names):
+                raise ValidationError(f"vary.{key}", row, f"each entry must list {len(names)} values, one per parameter")
+            rows.append(tuple(to_si(v, OVERRIDES[n][0], f"vary.{key}") for n, v in zip(names, row)))
+        vary[key] = rows
+    run_settings = {k: v for k, v in settings.items() if k not in ("model", "method")}
+    spec = SweepSpec(path, text, title, output, systems, models, methods, rpm, vary, run_settings)
+    # validate the settings and every grid variant now, before any work
+    from .kernel.pack import Settings
+
+    Settings(**run_settings)
+    for name, sys_ in systems.items():
+        for combo in _combos(vary):
+            sys_.replace(**combo) if combo else sys_
+    return spec
+
+
+def _combos(vary: dict):
+    import itertools
+
+    keys = list(vary)
+    for vals in itertools.product(*(vary[k] for k in keys)):
+        combo = {}
+        for key, val in zip(keys, vals):
+            names = key.split("+")
+            combo.update(zip(names, val if len(names) > 1 else (val,)))
+        yield combo

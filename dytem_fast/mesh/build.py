@@ -1,0 +1,125 @@
+"""Mesh tables from gear geometry (the replacement of the paper's program STEP).
+
+:func:`from_geometry` goes from a :class:`GearPair` (plus optional tip relief and gear
+errors) to a :class:`MeshTable`: tooth-pair stiffness by the potential-energy method
+(:mod:`.stiffness`), loaded STE and load sharing (:mod:`.ste`), root stress per unit
+load (:mod:`.stress`). :func:`geometry_from_mapping` reads the TOML tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ValidationError
+from .geometry import GearPair
+from .ste import (GearErrors, Modifications, engagement_load_share, errors_from_mapping, loaded_ste,
+                  modifications_from_mapping)
+from .stress import engagement_stress
+from .table import MeshTable
+
+
+def from_geometry(pair: GearPair, static_load: float, *, modifications: Modifications | None = None,
+                  errors: GearErrors | None = None, samples_per_cycle: int = 200,
+                  engagement_samples: int = 201, n_points: int = 32, plane_strain: bool = True) -> MeshTable:
+    """Mesh table of ``pair`` at the static load ``static_load`` W0 (N).
+
+    Period table (``samples_per_cycle`` uniform samples per mesh cycle, ``phi_i = i/n``,
+    over 1 mesh cycle, or lcm(z1, z2) cycles when ``errors`` vary from tooth to tooth):
+
+    * ``mesh_stiffness`` (N/m): the sum of the stiffnesses of the pairs that carry load at
+      W0, i.e. the slope of the static load-deflection curve at x_s. This is the k_m that
+      makes the engine's linear law ``W = W0 + k_m (delta - x_s)`` (MODEL.md section 3)
+      exact near the static point and keeps eq. (12), ``x_s = (W0 + sum k_i e_i) / k_m``,
+      consistent with the loaded pairs. For unmodified, error-free gears it is the
+      geometric sum over the pairs on the path of contact.
+    * ``static_te`` (m): loaded STE x_s (exact piecewise-linear solve, :mod:`.ste`).
+
+    Engagement curves (``engagement_samples`` points ``xi_j = j eps / (m - 1)`` over the
+    computed contact ratio eps): ``load_share`` of the nominal pair (modifications
+    included, tooth-to-tooth errors not), and ``stress_pinion``/``stress_gear`` (Pa/N),
+    the ISO 6336-3 root stress per unit tooth-pair load (:mod:`.stress`).
+
+    Interpolation ``"linear"``: between pair entries and exits k_m and x_s are smooth,
+    and linear interpolation of 200 samples per cycle follows them to better than
+    1e-5 relative (3e-6 for the Kubo pair); the jumps at entry and exit become ramps one sample interval (0.5 % of a
+    mesh cycle) long. ``"previous"`` would turn every sample into a breakpoint where the
+    integrator must restart, and would still not place the exits (at phi = eps - 1,
+    irrational in general) on the grid.
+
+    ``rebuild = ("from_geometry", kwargs)`` with every keyword except ``static_load``, so
+    :meth:`MeshTable.at_load` recomputes the STE at another load (it is not proportional
+    to load for modified or erroneous gears). ``n_points`` (Gauss points per profile
+    segment) and ``plane_strain``: see :func:`.stiffness.tooth_compliance`.
+    """
+    if not isinstance(pair, GearPair):
+        raise ValidationError("pair", type(pair).__name__, "must be a GearPair")
+    if isinstance(engagement_samples, bool) or not isinstance(engagement_samples, (int, np.integer)) \
+            or engagement_samples < 3:
+        raise ValidationError("engagement_samples", engagement_samples, "must be an integer >= 3")
+    result = loaded_ste(pair, static_load, modifications=modifications, errors=errors,
+                        samples_per_cycle=samples_per_cycle, n_points=n_points, plane_strain=plane_strain)
+    eps = pair.contact_ratio
+    xi = np.arange(engagement_samples) * eps / (engagement_samples - 1)
+    share = engagement_load_share(pair, static_load, xi, modifications=modifications,
+                                  n_points=n_points, plane_strain=plane_strain)
+    sigma1, sigma2 = engagement_stress(pair, xi)
+    kwargs = dict(pair=pair, modifications=modifications, errors=errors, samples_per_cycle=samples_per_cycle,
+                  engagement_samples=engagement_samples, n_points=n_points, plane_strain=plane_strain)
+    return MeshTable.from_arrays(result.phi, result.loaded_stiffness, result.static_te, float(result.period),
+                                 static_load=static_load, contact_ratio=eps, load_share=share,
+                                 stress_pinion=sigma1, stress_gear=sigma2, interpolation="linear",
+                                 source="geometry", rebuild=("from_geometry", kwargs))
+
+
+@dataclass(frozen=True)
+class GearSpec:
+    """Validated gear data of a system file: the pair, its modifications and its errors."""
+
+    pair: GearPair
+    modifications: Modifications | None = None
+    errors: GearErrors | None = None
+
+    def table(self, static_load: float, **options) -> MeshTable:
+        """:func:`from_geometry` at ``static_load`` (N) with these gears."""
+        return from_geometry(self.pair, static_load, modifications=self.modifications, errors=self.errors,
+                             **options)
+
+
+def geometry_from_mapping(gears: dict, modifications: dict | None = None, errors: dict | None = None) -> GearSpec:
+    """Gear data from TOML tables (dicts in, validated objects out).
+
+    ``gears`` holds the :class:`GearPair` keys (SI numbers or unit strings); the
+    ``modifications`` and ``errors`` tables may be passed separately or nested in it
+    (TOML ``[gears.modifications]``, ``[gears.errors]``). Unknown keys anywhere raise
+    :class:`ValidationError` naming the key. Example::
+
+        [gears]
+        z1 = 25
+        z2 = 25
+        module = "4 mm"
+        face_width = "15 mm"
+        pressure_angle = "20 deg"
+        [gears.modifications.pinion]
+        amount = "10 um"
+        start_diameter = "102 mm"
+        shape = "linear"
+        [gears.errors]
+        runout1 = "5 um"
+    """
+    if not isinstance(gears, dict):
+        raise ValidationError("gears", gears, "must be a table of gear data")
+    gears = dict(gears)
+    for name, given in (("modifications", modifications), ("errors", errors)):
+        if name in gears and given is not None:
+            raise ValidationError(f"gears.{name}", gears[name], f"{name} given twice")
+    modifications = gears.pop("modifications", modifications)
+    errors = gears.pop("errors", errors)
+    pair = GearPair.from_mapping(gears)
+    mods = modifications_from_mapping(modifications, pair) if modifications is not None else None
+    errs = errors_from_mapping(errors, pair) if errors is not None else None
+    return GearSpec(pair, mods, errs)
+
+
+__all__ = ["from_geometry", "GearSpec", "geometry_from_mapping"]

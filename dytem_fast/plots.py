@@ -1,0 +1,155 @@
+"""Figures: dynamic factor against speed, heat maps of 2-D sweeps, time histories.
+
+Every function takes results and an optional ``ax`` (or ``axes``), returns the Axes and
+never calls ``show()``; axes carry units. The Agg backend is used when no display is
+available, so the functions work on servers and in CI.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+GRID_COLUMNS = ("system", "model", "method", "rpm", "mesh_frequency", "branch")
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg") and not _has_display():
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _has_display() -> bool:
+    import os
+
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def varied_columns(df: pd.DataFrame) -> list[str]:
+    """The varied-parameter columns of a sweep result (between ``method`` and ``rpm``)."""
+    cols = list(df.columns)
+    if "method" in cols and "rpm" in cols:
+        return [c for c in cols[cols.index("method") + 1: cols.index("rpm")] if c not in GRID_COLUMNS]
+    return []
+
+
+def _fmt(value, unit: str) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g} {unit}".strip() if unit not in ("-", "") else f"{value:.4g}"
+    return str(value)
+
+
+def _groups(df: pd.DataFrame, units: dict) -> list[tuple[str, pd.DataFrame]]:
+    keys = ["system"] + ([] if df["model"].nunique() <= 1 else ["model"]) if "system" in df else []
+    keys += varied_columns(df)
+    if not keys:
+        return [("", df)]
+    out = []
+    for vals, sub in df.groupby(keys, sort=False, observed=True):
+        vals = vals if isinstance(vals, tuple) else (vals,)
+        label = ", ".join(_fmt(v, units.get(k, "")) if k not in ("system", "model") else str(v)
+                          for k, v in zip(keys, vals))
+        out.append((label, sub.sort_values("rpm")))
+    return out
+
+
+def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear"),
+                         title: str | None = None):
+    """Dynamic factor against pinion speed: one panel per metric (pinion, gear), one
+    curve per system / model / varied-parameter value. Failed points are left out."""
+    plt = _plt()
+    units = df.attrs.get("units", {})
+    if axes is None:
+        fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.2), sharey=True,
+                                 squeeze=False)
+        axes = axes[0]
+    names = {"df_pinion": "dynamic factor, pinion (stress based)",
+             "df_gear": "dynamic factor, gear (stress based)",
+             "df_force": "dynamic factor (force based)"}
+    ok = df[df["status"].astype(str) == "ok"] if "status" in df else df
+    for ax, metric in zip(axes, metrics):
+        for label, sub in _groups(ok, units):
+            style = "--" if "branch" in sub and (sub["branch"] == "down").all() else "-"
+            ax.plot(sub["rpm"], sub[metric], style, lw=1.4, label=label)
+        ax.set_xlabel("pinion speed (rev/min)")
+        ax.set_ylabel(names.get(metric, metric) + " (-)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    if title:
+        axes[0].figure.suptitle(title)
+    axes[0].figure.tight_layout()
+    return axes
+
+
+def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pinion",
+                 log: bool | None = None):
+    """Heat map of ``metric`` over pinion speed x ``param`` (a 2-D sweep of one system)."""
+    plt = _plt()
+    units = df.attrs.get("units", {})
+    table = df.pivot_table(index=param, columns="rpm", values=metric, observed=True)
+    if ax is None:
+        _, ax = plt.subplots(figsize=(8, 4.5))
+    y = table.index.to_numpy(float)
+    x = table.columns.to_numpy(float)
+    if log is None:
+        log = y.size > 2 and np.all(y > 0) and y.max() / y.min() > 20
+    mesh = ax.pcolormesh(x, y, table.to_numpy(), shading="nearest", cmap="viridis")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("pinion speed (rev/min)")
+    ax.set_ylabel(f"{param} ({units.get(param, '-')})")
+    ax.figure.colorbar(mesh, ax=ax, label=f"{metric} ({units.get(metric, '-')})")
+    return ax
+
+
+def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None):
+    """The natural figure of a result table: heat maps (pinion, gear) for a 2-D sweep of
+    one system over speed x one parameter with more than 3 values, else curves. Saves
+    to ``path`` when given; returns the Figure."""
+    plt = _plt()
+    varied = varied_columns(df)
+    two_d = (len(varied) == 1 and df["system"].nunique() == 1 and df[varied[0]].nunique() > 3)
+    if two_d:
+        fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+        for ax, metric in zip(axes, ("df_pinion", "df_gear")):
+            plot_heatmap(df, varied[0], ax, metric=metric)
+            ax.set_title(metric)
+        if title:
+            fig.suptitle(title)
+        fig.tight_layout()
+    else:
+        axes = plot_dynamic_factors(df, title=title)
+        fig = axes[0].figure
+    if path is not None:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def plot_history(response, ax=None, *, cycles: int | None = 3):
+    """Mesh force and bearing forces against contact point over the last ``cycles`` mesh
+    cycles of the recording window (all of it for None), as the paper's Figures 6-8:
+    x is the output point index, ``points_per_cycle`` per mesh cycle."""
+    plt = _plt()
+    h = response.history
+    if h is None or h.empty:
+        raise ValueError("the response holds no history (simulate(..., history=True))")
+    if cycles is not None:
+        h = h.iloc[-cycles * response.settings.points_per_cycle:]
+    if ax is None:
+        _, ax = plt.subplots(figsize=(9, 4))
+    x = np.arange(len(h))
+    ax.plot(x, h["mesh_force"], lw=1.4, label="mesh force W")
+    ax.plot(x, h["bearing_force_pinion"], lw=1.0, label="bearing force, pinion")
+    ax.plot(x, -h["bearing_force_gear"], lw=1.0, ls="--", label="bearing force, gear (sign reversed)")
+    ax.axhline(response.system.static_load, color="0.5", lw=0.8, ls=":", label="static load W0")
+    ppc = response.settings.points_per_cycle
+    ax.set_xlabel(f"contact point ({ppc} per mesh cycle)")
+    ax.set_ylabel("force (N)")
+    ax.set_title(f"{response.system.name or 'system'} at {response.rpm:g} rev/min")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax

@@ -1,0 +1,328 @@
+"""Parametric sweeps: systems x varied parameters x pinion speeds, in parallel.
+
+The grid is flattened to arrays once (:class:`Grid`), cut into blocks of points, and the
+blocks run on a pool of Python threads, each calling the jitted serial driver
+``dopri5.run_block`` with the GIL released ("threads over nogil kernels"). Blocks are
+handed out dynamically, costliest first, so slow points (low speed, stiff bearings) do
+not leave a core idle at the end. Each point writes only its own output rows, so the
+results are bit-for-bit identical for any thread count and any blocking. No time history
+is stored: every metric is an in-loop reduction of the kernel.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from .errors import ValidationError
+from .modes import natural_frequencies
+from .kernel import dopri5 as K
+from .kernel.pack import (METRIC_UNITS, MODELS, METHODS, STATUS_MESSAGES, STATUS_NAMES,
+                          Settings, check_rpm, initial_state, metrics_from_reductions,
+                          params_vector, static_maxima, table_arrays)
+from .system import OVERRIDES, GearSystem, field_unit
+
+#: Units of the grid columns of a sweep result (metric units in METRIC_UNITS).
+GRID_UNITS = {"system": "-", "model": "-", "method": "-", "rpm": "rev/min",
+              "mesh_frequency": "Hz", "message": "-"}
+
+
+@dataclass
+class Grid:
+    """The flattened grid: one row per point, the kernel's arrays, and the row labels."""
+
+    labels: pd.DataFrame  # system, model, method, varied parameters, rpm, mesh_frequency
+    params: np.ndarray  # (n, N_PARAMS)
+    y0s: np.ndarray  # (n, 12)
+    table_id: np.ndarray  # (n,)
+    w0: np.ndarray  # (n,) static loads (N)
+    static: np.ndarray  # (n, 3) static maxima per unit load
+    tables: tuple  # concatenated mesh tables for run_block
+    settings: Settings
+    omega_max: np.ndarray  # (n,) highest natural frequency of the point's system (rad/s)
+
+    @property
+    def size(self) -> int:
+        return int(self.params.shape[0])
+
+    def cost(self) -> np.ndarray:
+        """Relative cost estimate per point, for scheduling only: the simulated time span
+        (1/f_mesh per cycle) times omega_max^0.7 (an explicit solver's steps grow with
+        the stiffest mode; the exponent fits the measured step counts of systems A-E)."""
+        return self.omega_max ** 0.7 / self.params[:, K.P_FMESH]
+
+
+def _as_systems(systems) -> dict[str, GearSystem]:
+    if isinstance(systems, GearSystem):
+        return {systems.name or "system": systems}
+    if isinstance(systems, Mapping):
+        out = {}
+        for name, sys_ in systems.items():
+            if not isinstance(sys_, GearSystem):
+                raise ValidationError(f"systems[{name!r}]", type(sys_).__name__, "must be a GearSystem")
+            out[str(name)] = sys_
+        if not out:
+            raise ValidationError("systems", "{}", "needs at least one system")
+        return out
+    raise ValidationError("systems", type(systems).__name__, "must be a GearSystem or a mapping name -> GearSystem")
+
+
+def _per_system(value, names, key: str, allowed) -> dict[str, str]:
+    if isinstance(value, str):
+        value = {n: value for n in names}
+    elif isinstance(value, Mapping):
+        unknown = set(value) - set(names)
+        if unknown:
+            raise ValidationError(key, sorted(unknown)[0], f"names no system of the sweep ({', '.join(names)})")
+        value = {n: value.get(n, next(iter(allowed))) for n in names}
+    else:
+        raise ValidationError(key, value, "must be a string or a mapping system -> string")
+    for n, v in value.items():
+        if v not in allowed:
+            raise ValidationError(key, v, f"must be one of {', '.join(allowed)}")
+    return value
+
+
+def _check_vary(vary) -> list[tuple[tuple[str, ...], list[tuple]]]:
+    """Normalise ``vary`` to [(names, [values tuple, ...]), ...].
+
+    A key is one parameter name, or several joined by "+" (or a tuple of names) that are
+    varied together: their values are given as a list of tuples of equal length."""
+    if vary is None:
+        return []
+    if not isinstance(vary, Mapping):
+        raise ValidationError("vary", vary, "must be a mapping parameter -> list of values")
+    out = []
+    seen: set[str] = set()
+    for key, values in vary.items():
+        names = tuple(key) if isinstance(key, tuple) else tuple(str(key).split("+"))
+        label = "+".join(names)
+        for name in names:
+            if name not in OVERRIDES:
+                raise ValidationError(f"vary.{label}", values, f"unknown parameter {name!r}; known: {', '.join(sorted(OVERRIDES))}")
+            if name in seen:
+                raise ValidationError(f"vary.{label}", values, f"{name} is varied twice")
+            seen.add(name)
+        vals = list(values) if isinstance(values, (list, tuple, np.ndarray)) else [values]
+        if not vals:
+            raise ValidationError(f"vary.{label}", values, "needs at least one value")
+        if len(names) == 1:
+            vals = [(v,) for v in vals]
+        else:
+            for v in vals:
+                if not isinstance(v, (list, tuple)) or len(v) != len(names):
+                    raise ValidationError(f"vary.{label}", v, f"each value must be a list of {len(names)} values, one per parameter")
+            vals = [tuple(v) for v in vals]
+        out.append((names, vals))
+    return out
+
+
+def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", model="dytem") -> Grid:
+    """Validate everything and flatten the grid (raises ValidationError before any work)."""
+    systems = _as_systems(systems)
+    names = list(systems)
+    models = _per_system(model, names, "model", MODELS)
+    methods = _per_system(method, names, "method", METHODS)
+    rpm_arr = np.atleast_1d(np.asarray(rpm, dtype=float))
+    if rpm_arr.size == 0:
+        raise ValidationError("rpm", "[]", "needs at least one speed")
+    for r in rpm_arr:
+        check_rpm(float(r))
+    groups = _check_vary(vary)
+    from .units import to_si
+
+    combos = list(itertools.product(*(vals for _, vals in groups))) or [()]
+    label_rows, params, y0s, table_id, w0s, static, omega_max = [], [], [], [], [], [], []
+    tables: list = []
+    table_index: dict[int, int] = {}
+    for name in names:
+        base = systems[name]
+        run_set = Settings(**{**settings.__dict__, "model": models[name], "method": methods[name]})
+        for combo in combos:
+            changes = {n: v for (names_, _), vals in zip(groups, combo) for n, v in zip(names_, vals)}
+            sys_ = base.replace(**changes) if changes else base
+            si_values = {k: to_si(v, field_unit(k), f"vary.{k}") for k, v in changes.items()}
+            mesh = sys_.mesh
+            if id(mesh) not in table_index:
+                table_index[id(mesh)] = len(tables)
+                tables.append(mesh)
+            tid = table_index[id(mesh)]
+            y0 = initial_state(sys_, run_set)
+            if run_set.model == "dyte":
+                w_max = math.sqrt(sys_.mesh.mean_stiffness / sys_.mesh_mass)
+            else:
+                w_max = float(natural_frequencies(sys_)[-1])
+            st = static_maxima(mesh, settings.points_per_cycle)
+            for r in rpm_arr:
+                p = params_vector(sys_, float(r), run_set)
+                params.append(p)
+                y0s.append(y0)
+                table_id.append(tid)
+                w0s.append(sys_.static_load)
+                static.append(st)
+                omega_max.append(w_max)
+                label_rows.append({"system": name, "model": models[name], "method": methods[name],
+                                   **si_values, "rpm": float(r),
+                                   "mesh_frequency": float(p[K.P_FMESH])})
+    labels = pd.DataFrame(label_rows)
+    return Grid(labels, np.array(params), np.array(y0s), np.array(table_id, dtype=np.int64),
+                np.array(w0s), np.array(static), _concat_tables(tables), settings,
+                np.array(omega_max))
+
+
+def _concat_tables(tables):
+    km, xs, bp, eng = [], [], [], []
+    tab_off, tab_n, periods, interps, bp_off, bp_n, eng_off, eng_n, eps = ([] for _ in range(9))
+    o = bo = eo = 0
+    for mesh in tables:
+        k, x, period, interp, bps, share, s1, s2, e = table_arrays(mesh)
+        km.append(k); xs.append(x); bp.append(bps); eng.append(np.vstack([share, s1, s2]))
+        tab_off.append(o); tab_n.append(k.size); o += k.size
+        bp_off.append(bo); bp_n.append(bps.size); bo += bps.size
+        eng_off.append(eo); eng_n.append(share.size); eo += share.size
+        periods.append(period); interps.append(interp); eps.append(e)
+    i64 = lambda v: np.array(v, dtype=np.int64)  # noqa: E731
+    return (np.concatenate(km), np.concatenate(xs), i64(tab_off), i64(tab_n), np.array(periods),
+            i64(interps), np.concatenate(bp) if bp else np.zeros(0), i64(bp_off), i64(bp_n),
+            np.ascontiguousarray(np.hstack(eng)), i64(eng_off), i64(eng_n), np.array(eps))
+
+
+def default_threads() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def blocks_of(grid: Grid, block_size: int | None, threads: int) -> list[np.ndarray]:
+    """Blocks of consecutive points, ordered costliest first (dynamic scheduling)."""
+    n = grid.size
+    if block_size is None:
+        block_size = max(1, min(8, math.ceil(n / (32 * threads))))
+    blocks = [np.arange(s, min(s + block_size, n), dtype=np.int64) for s in range(0, n, block_size)]
+    cost = grid.cost()
+    blocks.sort(key=lambda b: -float(cost[b].sum()))
+    return blocks
+
+
+def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | None = None,
+             block_size: int | None = None, progress: Callable[[int, int], None] | None = None,
+             stop: threading.Event | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Run the grid's points (all, or ``points``); returns (reductions, status) for all
+    rows (rows not run hold NaN reductions and status -1)."""
+    s = grid.settings
+    threads = default_threads() if threads is None else int(threads)
+    if threads < 1:
+        raise ValidationError("threads", threads, "must be >= 1")
+    red = np.full((grid.size, K.N_RED), np.nan)
+    status = np.full(grid.size, -1, dtype=np.int64)
+    blocks = blocks_of(grid, block_size, threads)
+    if points is not None:
+        wanted = np.zeros(grid.size, bool)
+        wanted[np.asarray(points, dtype=np.int64)] = True
+        blocks = [b[wanted[b]] for b in blocks]
+        blocks = [b for b in blocks if b.size]
+    total = int(sum(b.size for b in blocks))
+    args = (grid.params, grid.y0s, grid.table_id, *grid.tables, s.settle_cycles, s.record_cycles,
+            s.points_per_cycle, int(s.solver == "fixed"), s.substeps, s.rtol, s.atol,
+            s.max_step, s.step_budget, int(s.locate_switches), int(s.breakpoints))
+
+    def work(block):
+        if stop is not None and stop.is_set():
+            return 0
+        K.run_block(block, *args, red, status)
+        return block.size
+
+    done = 0
+    if progress:
+        progress(0, total)
+    if threads == 1:
+        for b in blocks:
+            done += work(b)
+            if progress:
+                progress(done, total)
+    else:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            for n in pool.map(work, blocks):
+                done += n
+                if progress:
+                    progress(done, total)
+    return red, status
+
+
+def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFrame:
+    """The result table: grid labels, metrics, status and message (points not run are
+    dropped)."""
+    ran = status >= 0
+    labels = grid.labels[ran].reset_index(drop=True)
+    st = status[ran]
+    m = metrics_from_reductions(red[ran], st, grid.w0[ran], grid.static[ran])
+    df = labels.copy()
+    for key, val in m.items():
+        df[key] = val
+    is_dyte = df["model"].to_numpy() == "dyte"
+    for key in ("max_shaft_torque_pinion", "max_shaft_torque_gear"):
+        df.loc[is_dyte, key] = np.nan
+    df["status"] = pd.Categorical([STATUS_NAMES[int(c)] for c in st],
+                                  categories=list(STATUS_NAMES.values()))
+    df["message"] = pd.array([STATUS_MESSAGES[int(c)] for c in st], dtype="string")
+    for col in ("system", "model", "method"):
+        df[col] = df[col].astype("category")
+    df.attrs["units"] = column_units(df)
+    return df
+
+
+def column_units(df: pd.DataFrame) -> dict[str, str]:
+    units = {}
+    for col in df.columns:
+        if col in GRID_UNITS:
+            units[col] = GRID_UNITS[col]
+        elif col in METRIC_UNITS:
+            units[col] = METRIC_UNITS[col]
+        elif col in OVERRIDES:
+            units[col] = OVERRIDES[col][0] or "-"
+        else:
+            units[col] = "-"
+    return units
+
+
+def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady",
+          settle_cycles: int = 100, record_cycles: int = 20, points_per_cycle: int = 50,
+          solver: str = "adaptive", rtol: float = 1e-6, atol: float = 1e-12, substeps: int = 8,
+          max_step: float = 0.25, max_steps: int | None = None, locate_switches: bool = True,
+          breakpoints: bool = True, threads: int | None = None, block_size: int | None = None,
+          progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+    """Run a grid of operating points in parallel and return one row per point.
+
+    systems: a :class:`GearSystem` or a mapping name -> system.
+    rpm: pinion speeds (rev/min).
+    vary: mapping parameter -> values (names of :data:`dytem_fast.system.OVERRIDES`, e.g.
+      ``bearing_stiffness``, ``shaft_stiffness_pinion``, ``backlash``,
+      ``mesh_damping_ratio``, ``drive_torque``); the grid is the Cartesian product
+      systems x vary x rpm, in that order.
+    method, model: a string for all systems or a mapping system name -> string
+      (``model={"A-DYTE": "dyte"}``); other settings as :func:`dytem_fast.simulate`.
+    threads: worker threads (default: all cores available to the process).
+    progress: callable ``(points_done, points_total)`` called as blocks finish.
+
+    Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
+    ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), ``status`` and
+    ``message``. ``DataFrame.attrs["units"]`` maps every column to its unit. A failing
+    point gets its status and message and NaN metrics; the other rows are unaffected.
+    """
+    settings = Settings(method="ste", model="dytem", start=start, settle_cycles=settle_cycles,
+                        record_cycles=record_cycles, points_per_cycle=points_per_cycle,
+                        solver=solver, rtol=rtol, atol=atol, substeps=substeps,
+                        max_step=max_step, max_steps=max_steps,
+                        locate_switches=locate_switches, breakpoints=breakpoints)
+    grid = build_grid(systems, rpm, vary=vary, settings=settings, method=method, model=model)
+    red, status = run_grid(grid, threads=threads, block_size=block_size, progress=progress)
+    return results_frame(grid, red, status)
