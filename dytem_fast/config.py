@@ -162,18 +162,19 @@ def _require_load(table, static_load, where):
     return table
 
 
-def load_system(spec: str | Path, base_dir: Path | None = None):
-    """A GearSystem from a preset name (``ozguven1991-A``) or a system TOML file."""
+def load_system(spec: str | Path, base_dir: Path | None = None, key: str = "system"):
+    """A GearSystem from a preset name (``ozguven1991-A``) or a system TOML file
+    (relative paths from ``base_dir``); errors name ``key``."""
     from .presets import NAMES, preset
 
     s = str(spec)
-    if s in NAMES or s.upper() in "ABCDE" and len(s) == 1:
-        return preset(s if s in NAMES else f"ozguven1991-{s.upper()}")
+    if s in NAMES:
+        return preset(s)
     path = Path(s)
+    if path.suffix != ".toml":
+        raise ValidationError(key, s, f"must be a preset ({', '.join(NAMES)}) or a .toml file")
     if base_dir is not None and not path.is_absolute():
         path = base_dir / path
-    if path.suffix != ".toml":
-        raise ValidationError("system", s, f"must be a preset ({', '.join(NAMES)}) or a .toml file")
     data, _ = read_toml(path)
     return system_from_mapping(data, path.parent)
 
@@ -285,7 +286,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
             raise ValidationError(f"{where}.{k}", case[k], "unknown key; known: name, system, model, method, set")
         if "system" not in case:
             raise ValidationError(f"{where}.system", None, "missing: a preset name or a system file")
-        system = load_system(case["system"], path.parent)
+        system = load_system(case["system"], path.parent, key=f"{where}.system")
         if "set" in case:
             if not isinstance(case["set"], dict):
                 raise ValidationError(f"{where}.set", case["set"], "must be a table of overrides")

@@ -70,7 +70,8 @@ R_MAX_PAIR, R_MAX_S1, R_MAX_S2 = 15, 16, 17
 R_PRE_MAX_W, R_PRE_MIN_W, R_PRE_N = 18, 19, 20
 R_STEPS, R_REJECTED, R_NFEV, R_MAX_ERR, R_EVENTS, R_SWITCHES = 21, 22, 23, 24, 25, 26
 R_T_END = 27
-N_RED = 28
+R_Y_END = 28  # 12 entries: the state at the end of the run (shooting, continuation)
+N_RED = 40
 
 # ------------------------------------------------------------------ history layout
 H_TIME, H_POS, H_W, H_TOOTH, H_S1, H_S2, H_DTE = 0, 1, 2, 3, 4, 5, 6
@@ -414,7 +415,9 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
               locate, use_bp, red, hist):
     """Integrate one operating point and reduce its outputs.
 
-    Output points are j = 0 .. (n_settle + n_record) * ppc - 1 at t_j = j / (ppc f_mesh);
+    The run covers t in [0, (n_settle + n_record) / f_mesh] (whole mesh cycles; the state
+    at the end is returned in ``red[R_Y_END:R_Y_END + 12]``). Output points are
+    j = 0 .. (n_settle + n_record) * ppc - 1 at t_j = j / (ppc f_mesh);
     points j >= n_settle*ppc form the recording window (reductions, history rows), the
     ``n_record`` cycles before it the comparison window for the settled check.
     ``fixed`` = 1 runs ``substeps`` equal steps per output interval (no rejection, the
@@ -435,7 +438,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     n_rec0 = n_settle * ppc
     n_pre0 = max(0, n_settle - n_record) * ppc
     track0 = float(n_settle)
-    t_end = (n_out - 1) * spacing
+    t_end = n_out * spacing  # whole mesh cycles: the run ends one spacing after the last output
     tcycle = 1.0 / fm
     hmin = 1e-12 * tcycle
 
@@ -486,7 +489,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     errold = 1e-4
     last_rejected = False
 
-    while j_next < n_out:
+    while t < t_end:
         if steps + rejected >= max_steps:
             status = MAX_STEPS
             break
@@ -668,6 +671,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     red[R_MAX_ERR] = max_err
     red[R_EVENTS] = events
     red[R_T_END] = t
+    for i in range(n):
+        red[R_Y_END + i] = y[i]
     return status
 
 
