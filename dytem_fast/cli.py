@@ -211,6 +211,46 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
             typer.echo(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: {row['message']}", err=True)
 
 
+# ------------------------------------------------------------------------ mesh
+@app.command()
+@_guard
+def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or gear TOML ([gears] table and static_load)."),
+         output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the table (.parquet or .csv)."),
+         plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of stiffness, STE, load share and root stress.")):
+    """The mesh excitation: gear geometry summary, mean stiffness, STE peak-to-peak."""
+    import numpy as np
+
+    from .config import load_mesh
+
+    table = load_mesh(source)
+    if table.rebuild is not None and table.rebuild[0] == "from_geometry":
+        pair = table.rebuild[1]["pair"]
+        typer.echo("gear geometry (SI units, path points A-E from the pinion's tangent point T1):")
+        for key, val in pair.summary().items():
+            name, unit = key.rsplit(" ", 1)
+            typer.echo(f"  {name:<32} {val:.6g} {unit.strip('[]')}")
+        mods = table.rebuild[1].get("modifications")
+        if mods is not None:
+            typer.echo(f"  modifications: {mods}")
+    typer.echo(f"mesh table: {table.source}, {table.samples} samples over {table.period:g} mesh cycle(s), "
+               f"{table.interpolation} interpolation")
+    typer.echo(f"  contact ratio               {table.contact_ratio:.6g}")
+    typer.echo(f"  static load W0              {table.static_load:.6g} N")
+    typer.echo(f"  mean mesh stiffness         {table.mean_stiffness:.6g} N/m")
+    typer.echo(f"  1 / mean compliance         {table.mean_compliance_stiffness:.6g} N/m")
+    typer.echo(f"  stiffness min / max         {table.mesh_stiffness.min():.6g} / {table.mesh_stiffness.max():.6g} N/m")
+    typer.echo(f"  STE peak-to-peak            {np.ptp(table.static_te):.6g} m")
+    if output is not None:
+        table.write(output)
+        typer.echo(f"table: {output}")
+    if plot is not None:
+        from .plots import plot_mesh
+
+        axes = plot_mesh(table)
+        axes[0].figure.savefig(plot, dpi=130)
+        typer.echo(f"figure: {plot}")
+
+
 # ------------------------------------------------------------------------ plot
 @app.command()
 @_guard

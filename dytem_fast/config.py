@@ -179,6 +179,26 @@ def load_system(spec: str | Path, base_dir: Path | None = None, key: str = "syst
     return system_from_mapping(data, path.parent)
 
 
+def load_mesh(spec: str | Path):
+    """The mesh table of a preset or system file, or of a gear file: a TOML file with a
+    ``[gears]`` table (modifications and errors nested in it, see
+    :func:`dytem_fast.mesh.build.geometry_from_mapping`) and ``static_load`` (N)."""
+    s = str(spec)
+    if not s.endswith(".toml"):
+        return load_system(s).mesh
+    data, _ = read_toml(s)
+    if "gears" in data and set(data) <= {"gears", "static_load"}:
+        from .mesh.build import geometry_from_mapping
+
+        if "static_load" not in data:
+            raise ValidationError("static_load", None, "missing: the load W0 (N) at which to compute the STE")
+        w0 = to_si(data["static_load"], "N", "static_load")
+        if w0 <= 0:
+            raise ValidationError("static_load", data["static_load"], "must be > 0 (N)")
+        return geometry_from_mapping(data["gears"]).table(w0)
+    return system_from_mapping(data, Path(s).parent).mesh
+
+
 # ------------------------------------------------------------------------- sweeps
 @dataclass
 class SweepSpec:

@@ -153,3 +153,43 @@ def plot_history(response, ax=None, *, cycles: int | None = 3):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return ax
+
+
+def plot_mesh(mesh, axes=None):
+    """The mesh excitation over its period: mesh stiffness k_m, loaded STE x_s, and for one
+    tooth pair over its engagement the load share and the root stress per unit load of
+    pinion and gear (and the pair stiffness when the table was computed from geometry)."""
+    plt = _plt()
+    if axes is None:
+        fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+        axes = axes.ravel()
+    phi = np.linspace(0.0, mesh.period, max(400, 8 * mesh.samples), endpoint=False)
+    k, x = mesh.evaluate(phi)
+    axes[0].plot(phi, k, lw=1.3, label="mesh stiffness k_m")
+    xi = np.linspace(0.0, mesh.contact_ratio, 400, endpoint=False)
+    if mesh.rebuild is not None and mesh.rebuild[0] == "from_geometry":
+        from .mesh.stiffness import pair_stiffness
+
+        opts = mesh.rebuild[1]
+        axes[0].plot(xi, pair_stiffness(opts["pair"], xi, n_points=opts.get("n_points", 32)),
+                     lw=1.0, ls="--", label="one tooth pair (against xi)")
+    axes[0].set_xlabel("mesh position phi, engagement xi (mesh cycles)")
+    axes[0].set_ylabel("stiffness (N/m)")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(phi, x * 1e6, lw=1.3)
+    axes[1].set_xlabel("mesh position phi (mesh cycles)")
+    axes[1].set_ylabel(f"loaded STE x_s at {mesh.static_load:.4g} N (um)")
+    share, s1, s2 = mesh.engagement(xi)
+    axes[2].plot(xi, share, lw=1.3)
+    axes[2].set_xlabel("engagement xi (mesh cycles)")
+    axes[2].set_ylabel("load share of one pair (-)")
+    axes[3].plot(xi, s1 * 1e-3, lw=1.3, label="pinion")
+    axes[3].plot(xi, s2 * 1e-3, lw=1.3, ls="--", label="gear")
+    axes[3].set_xlabel("engagement xi (mesh cycles)")
+    axes[3].set_ylabel("root stress per unit load (kPa/N)")
+    axes[3].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].figure.suptitle(repr(mesh), fontsize=9)
+    axes[0].figure.tight_layout()
+    return axes

@@ -58,7 +58,11 @@ OVERRIDES.update({
     "bearing_damping": ("N*s/m", ("bearing_damping_pinion", "bearing_damping_gear")),
     "shaft_stiffness": ("N*m/rad", ("shaft_stiffness_pinion", "shaft_stiffness_gear")),
     "mesh_stiffness": ("N/m", ()),
+    "tip_relief": ("m", ()),
+    "tip_relief_pinion": ("m", ()),
+    "tip_relief_gear": ("m", ()),
 })
+_MESH_OVERRIDES = ("mesh_stiffness", "tip_relief", "tip_relief_pinion", "tip_relief_gear")
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,12 +192,15 @@ class GearSystem:
         Values are SI floats or unit strings (``"1.7e4 lbf*in/rad"``). A changed
         ``drive_torque`` rebuilds the mesh table at the new static load
         (:meth:`MeshTable.at_load`) and, if ``load_torque`` was given, keeps the drive
-        balanced by scaling it too.
+        balanced by scaling it too. ``tip_relief`` (both gears), ``tip_relief_pinion`` and
+        ``tip_relief_gear`` (m) rebuild a geometry-based mesh with that linear tip relief
+        (:func:`dytem_fast.mesh.build.with_tip_relief`); ``mesh_stiffness`` rescales the
+        mesh to that time-mean stiffness (applied last).
         """
         from .units import to_si
 
         fields: dict = {}
-        mean_k = None
+        mesh_changes: dict = {}
         for key, value in changes.items():
             if key in ("mesh", "name"):
                 fields[key] = value
@@ -207,13 +214,19 @@ class GearSystem:
                 si = value
             else:
                 si = to_si(value, unit, key)
-            if key == "mesh_stiffness":
-                mean_k = si
+            if key in _MESH_OVERRIDES:
+                mesh_changes[key] = si
             for t in targets:
                 fields[t] = si
         mesh = fields.pop("mesh", self.mesh)
-        if mean_k is not None:
-            mesh = mesh.scaled(mean_k)
+        relief = {g: mesh_changes.get(f"tip_relief_{g}", mesh_changes.get("tip_relief"))
+                  for g in ("pinion", "gear")}
+        if any(v is not None for v in relief.values()):
+            from .mesh.build import with_tip_relief
+
+            mesh = with_tip_relief(mesh, **relief)
+        if "mesh_stiffness" in mesh_changes:
+            mesh = mesh.scaled(mesh_changes["mesh_stiffness"])
         new_td = fields.get("drive_torque", self.drive_torque)
         new_r1 = fields.get("base_radius_pinion", self.base_radius_pinion)
         if "drive_torque" in fields and self.load_torque is not None and "load_torque" not in fields:

@@ -108,13 +108,13 @@ def lookup(phi, km, xs, period, interp):
     u = phi / period
     u = (u - math.floor(u)) * n
     i = int(math.floor(u + 1e-9))
+    f = u - i  # in [-1e-9, 1): computed before i wraps
+    if f < 0.0:
+        f = 0.0
     if i >= n:
         i -= n
     if interp == 1:
         return km[i], xs[i]
-    f = u - i
-    if f < 0.0:
-        f = 0.0
     j = i + 1
     if j == n:
         j = 0

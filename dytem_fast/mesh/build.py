@@ -123,3 +123,42 @@ def geometry_from_mapping(gears: dict, modifications: dict | None = None, errors
 
 
 __all__ = ["from_geometry", "GearSpec", "geometry_from_mapping"]
+
+
+def with_tip_relief(mesh: MeshTable, *, pinion: float | None = None,
+                    gear: float | None = None) -> MeshTable:
+    """The geometry-based ``mesh`` rebuilt with linear tip relief of the given amounts (m)
+    on the pinion and/or the gear (``None`` keeps that gear's relief as it is; 0 removes it).
+
+    A relief already on the gear keeps its start roll angle and shape; a new one is a
+    *short* relief, starting at the highest point of single-tooth contact of that gear
+    (path point D for the pinion, B for the gear), the usual design for the nominal load.
+    """
+    from .ste import TipRelief
+
+    if mesh.rebuild is None or mesh.rebuild[0] != "from_geometry":
+        raise ValidationError("tip_relief", pinion if pinion is not None else gear,
+                              f"needs a mesh computed from gear geometry ([gears] table); "
+                              f"this one is {mesh.source}")
+    kwargs = dict(mesh.rebuild[1])
+    pair: GearPair = kwargs["pair"]
+    mods = kwargs.get("modifications") or Modifications()
+    r1, r2 = pair.radii_at([pair.path.D, pair.path.B])
+    starts = {"pinion": (1, 2.0 * float(r1[0])), "gear": (2, 2.0 * float(r2[1]))}
+    new = {}
+    for name, amount in (("pinion", pinion), ("gear", gear)):
+        old = getattr(mods, name)
+        if amount is None:
+            new[name] = old
+            continue
+        if isinstance(amount, bool) or not isinstance(amount, (int, float)) or not np.isfinite(amount) or amount < 0:
+            raise ValidationError(f"tip_relief_{name}", amount, "must be a finite number >= 0 (m)")
+        if amount == 0:
+            new[name] = None
+        elif old is not None:
+            new[name] = TipRelief(float(amount), old.start_roll_angle, old.shape)
+        else:
+            gear_no, diameter = starts[name]
+            new[name] = TipRelief.from_diameter(float(amount), diameter, pair, gear_no)
+    kwargs["modifications"] = Modifications(**new)
+    return from_geometry(static_load=mesh.static_load, **kwargs)

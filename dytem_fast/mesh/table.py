@@ -23,7 +23,10 @@ Interpolation (MODEL.md section 6), used identically by the kernel and by
 * ``"previous"``: sample ``i`` holds on ``[phi_i, phi_{i+1})`` (a step function). This
   represents the jumps of an ideal rectangular wave exactly; the positions where the
   value changes become the table's *breakpoints*, where the integrator ends a step and
-  restarts (NUMERICS.md, "known breakpoints").
+  restarts (NUMERICS.md, "known breakpoints"). With ``"linear"`` the default
+  breakpoints are the samples where the slope changes by more than 5 % of the table's
+  range per sample (the two ends of a steep ramp, e.g. a tooth pair entering contact);
+  the gentle kinks at the other samples are left to the error control.
 
 The engagement curves are always interpolated linearly and are zero outside the
 engagement.
@@ -138,7 +141,8 @@ class MeshTable:
                 raise ValidationError(key, f"{arr.size} samples",
                                       f"must have as many samples as load_share ({share.size})")
         if breakpoints is None:
-            breakpoints = _jump_positions(k, xs, period) if interpolation == "previous" else []
+            breakpoints = (_jump_positions(k, xs, period) if interpolation == "previous"
+                           else _kink_positions(k, xs, period))
         bp = np.sort(np.asarray(breakpoints, dtype=float).ravel())
         if bp.size and (not np.all(np.isfinite(bp)) or bp[0] < 0 or bp[-1] >= period):
             raise ValidationError("breakpoints", bp.tolist(), f"must lie in [0, {period})")
@@ -430,6 +434,21 @@ def _samples_for_fraction(frac: float, minimum: int = 50, limit: int = 20000) ->
         if abs(frac * n - round(frac * n)) < 1e-9 * max(1, n):
             return n * math.ceil(minimum / n)
     return limit
+
+
+def _kink_positions(k: np.ndarray, xs: np.ndarray, period: float) -> np.ndarray:
+    """Samples of a linear table where the slope changes by more than 5 % of the range
+    of k or x_s per sample (wrapping), in mesh cycles."""
+    n = k.size
+    if n < 3:
+        return np.zeros(0)
+    mask = np.zeros(n, bool)
+    for v in (k, xs):
+        span = float(np.ptp(v))
+        if span > 0:
+            second = np.roll(v, -1) - 2 * v + np.roll(v, 1)
+            mask |= np.abs(second) > 0.05 * span
+    return np.nonzero(mask)[0] * period / n
 
 
 def _jump_positions(k: np.ndarray, xs: np.ndarray, period: float) -> np.ndarray:

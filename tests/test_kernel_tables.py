@@ -1,0 +1,111 @@
+"""The kernel reads mesh tables exactly as MeshTable.evaluate documents, including at the
+wrap-around and on sample boundaries, and sweeps over gear-geometry parameters work."""
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from dytem_fast import MeshTable, simulate, sweep
+from dytem_fast.cli import app
+from dytem_fast.config import load_mesh, load_system
+from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel.pack import table_arrays
+from dytem_fast.mesh.geometry import kubo1991
+
+
+def kernel_eval(mesh, phi):
+    km, xs, period, interp, *_ = table_arrays(mesh)
+    out = np.array([K.lookup(p, km, xs, period, interp) for p in phi])
+    return out[:, 0], out[:, 1]
+
+
+@pytest.mark.parametrize("mesh", [
+    MeshTable.sinusoid(2e8, 1000.0, stiffness_amplitude=0.3, te_amplitude=1e-6, samples=16),
+    MeshTable.rectangular(2e8, 1.56, 1.5, 1000.0),
+    MeshTable.from_arrays(np.arange(6) * 3 / 6, [1, 2, 3, 4, 5, 9.0], np.zeros(6), 3.0,
+                          static_load=1.0, contact_ratio=1.4),
+])
+def test_kernel_lookup_matches_table(mesh):
+    rng = np.random.default_rng(1)
+    period = mesh.period
+    spacing = period / mesh.samples
+    phi = np.concatenate([
+        rng.uniform(-3 * period, 40 * period, 500),
+        # just below and at sample boundaries and period ends, far out in time
+        (np.arange(0, 7) + 1000) * period - 1e-7 * spacing,
+        (np.arange(0, 7) + 10) * period - 3e-10 * spacing,  # inside the right-continuity band
+        (np.arange(0, 7) + 1000) * period,
+        np.arange(mesh.samples) * spacing + 0.5 * spacing,
+    ])
+    k_ref, x_ref = mesh.evaluate(phi)
+    k, x = kernel_eval(mesh, phi)
+    scale_k = np.ptp(mesh.mesh_stiffness) + 1e-300
+    # the kernel treats phi within 1e-9 sample of a boundary as the boundary (right
+    # continuity): a linear table may then differ by 1e-9 of one sample's change
+    assert np.max(np.abs(k - k_ref)) <= 1e-7 * scale_k + 1e-12 * np.max(k_ref) or \
+        mesh.interpolation == "previous" and np.mean(k == k_ref) > 0.98
+    assert np.all(np.abs(k - k_ref) <= scale_k)  # never outside the table's range
+    assert np.all((k >= mesh.mesh_stiffness.min() * (1 - 1e-12)) & (k <= mesh.mesh_stiffness.max() * (1 + 1e-12)))
+
+
+def test_breakpoints_do_not_change_the_answer():
+    """Ending steps at the table's steep ramps is a numerical choice: the response must be
+    the same with and without it (at tight tolerance), only cheaper with it."""
+    sys_ = load_system("sweeps/kubo_gears.toml")
+    on = simulate(sys_, 6000, rtol=1e-9, history=False, settle_cycles=40, record_cycles=5).metrics
+    off = simulate(sys_, 6000, rtol=1e-9, breakpoints=False, history=False, settle_cycles=40,
+                   record_cycles=5).metrics
+    assert sys_.mesh.breakpoints.size >= 2
+    for key in ("df_pinion", "df_gear", "max_mesh_force", "dte_pp"):
+        assert on[key] == pytest.approx(off[key], rel=1e-6), key
+    assert on["rejected_steps"] < off["rejected_steps"]
+
+
+def test_geometry_mesh_gives_different_pinion_and_gear_factors():
+    sys_ = load_system("sweeps/kubo_gears.toml")
+    m = simulate(sys_, 9000, history=False, settle_cycles=40, record_cycles=5).metrics
+    assert m["status"] == "ok"
+    assert abs(m["df_pinion"] - m["df_gear"]) > 0.05
+
+
+def test_tip_relief_sweep_and_its_effect():
+    sys_ = load_system("sweeps/kubo_gears.toml")
+    df = sweep(sys_, [5000.0], vary={"tip_relief": ["0 um", "10 um"]}, settle_cycles=30, record_cycles=5)
+    assert df["tip_relief"].tolist() == pytest.approx([0.0, 1e-5], rel=1e-12)  # pint: um -> m
+    # 10 um of short relief is near the optimum for this pair at its design load: the
+    # STE peak-to-peak falls (see tests/test_mesh_ste.py) and so does the DTE.
+    assert df["dte_pp"].iloc[1] < 0.5 * df["dte_pp"].iloc[0]
+    with pytest.raises(Exception, match="tip_relief"):
+        load_system("ozguven1991-C").replace(tip_relief=1e-5)
+
+
+def test_mesh_command(tmp_path):
+    runner = CliRunner()
+    gear_file = tmp_path / "g.toml"
+    gear_file.write_text('static_load = "2295 N"\n[gears]\nz1 = 25\nz2 = 25\nmodule = "4 mm"\n'
+                         'face_width = "15 mm"\n')
+    res = runner.invoke(app, ["mesh", str(gear_file), "-o", str(tmp_path / "m.parquet"),
+                              "--plot", str(tmp_path / "m.png")])
+    assert res.exit_code == 0, res.output
+    assert "contact_ratio" in res.output and "STE peak-to-peak" in res.output
+    table = MeshTable.read(tmp_path / "m.parquet")
+    assert table.contact_ratio == pytest.approx(kubo_like_ratio(), rel=1e-9)
+    assert (tmp_path / "m.png").stat().st_size > 10_000
+    res = runner.invoke(app, ["mesh", "ozguven1991-A"])
+    assert res.exit_code == 0 and "rectangular" in res.output
+    gear_file.write_text('[gears]\nz1 = 25\nz2 = 25\nmodule = "4 mm"\nface_width = "15 mm"\n')
+    res = runner.invoke(app, ["mesh", str(gear_file)])
+    assert res.exit_code == 2 and "static_load" in res.output
+
+
+def kubo_like_ratio():
+    from dytem_fast.mesh.geometry import GearPair
+
+    return GearPair(z1=25, z2=25, module=4e-3, face_width=15e-3).contact_ratio
+
+
+def test_load_mesh_from_system_file_uses_geometry():
+    mesh = load_mesh("sweeps/kubo_gears.toml")
+    assert mesh.source == "geometry"
+    assert mesh.contact_ratio == pytest.approx(kubo1991().contact_ratio)
+    assert mesh.contact_ratio == pytest.approx(1.56, abs=0.005)
