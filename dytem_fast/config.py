@@ -165,14 +165,15 @@ def _require_load(table, static_load, where):
 def load_system(spec: str | Path, base_dir: Path | None = None, key: str = "system"):
     """A GearSystem from a preset name (``ozguven1991-A``) or a system TOML file
     (relative paths from ``base_dir``); errors name ``key``."""
-    from .presets import NAMES, preset
+    from .presets import NAMES, RECTANGULAR_NAMES, preset
 
     s = str(spec)
-    if s in NAMES:
+    if s in NAMES or s in RECTANGULAR_NAMES:
         return preset(s)
     path = Path(s)
     if path.suffix != ".toml":
-        raise ValidationError(key, s, f"must be a preset ({', '.join(NAMES)}) or a .toml file")
+        raise ValidationError(key, s, f"must be a preset ({', '.join(NAMES)}, or one of them "
+                                      f"with '-rectangular') or a .toml file")
     if base_dir is not None and not path.is_absolute():
         path = base_dir / path
     data, _ = read_toml(path)

@@ -5,23 +5,22 @@ compliant shafts between a drive inertia and a load inertia, with bearings of th
 stiffness and damping of Table 2. Values are the paper's (lb, in, s) converted with
 1 lbf = 4.4482216152605 N and 1 in = 0.0254 m.
 
-The mesh is a rectangular stiffness wave of contact ratio 1.56 whose time mean is the
-paper's 1.477e6 lb/in (2.58662e8 N/m), with the STE of a perfect involute at the nominal
-load (MODEL.md section 6). The paper does not give its STE curve (it came from the
-program STEP), and the double/single stiffness ratio of the wave sets the excitation
-amplitude (STE peak-to-peak W0 (1/k_s - 1/k_d)), so the ratio is a modelling choice
-that the results depend on; ``STIFFNESS_RATIO`` = 1.5 is ours:
+The mesh (``mesh="geometry"``, the default) is computed from the gear pair of Table 1
+(``dytem_fast.mesh.geometry.kubo1991()``: 25/25 teeth, module 4 mm, tip rounding that
+gives the paper's contact ratio 1.56) by ``MeshTable.from_geometry``: tooth-pair
+stiffness by the potential-energy method, loaded STE and load sharing at the nominal
+load, ISO 6336-3 root stress per unit load, which makes the pinion's and the gear's
+stress-based dynamic factors differ as in the paper's figures. The paper took its STE
+from the program STEP, whose mean mesh stiffness, 1.477e6 lb/in (2.58662e8 N/m), is 16 %
+below our model's for steel (3.093e8 N/m); the preset matches the paper's value by using
+the effective Young's modulus :data:`EFFECTIVE_MODULUS` (all the model's compliances are
+proportional to 1/E), so the natural frequencies are the paper's Table 2.
 
-* 2 (identical pairs, the ideal wave) gives an STE peak-to-peak of 6.9 um, tooth
-  separation over 40 % of the cycle and dynamic factors above 5;
-* 1.5 gives 3.8 um; the geometry-based table of the Table 1 pair
-  (``MeshTable.from_geometry(dytem_fast.mesh.geometry.kubo1991(), W0)``) gives a
-  max/min stiffness ratio of 1.8 and 4.7 um (5.6 um when scaled to the paper's mean
-  stiffness), with sharp pair entries and exits.
-
-With 1.5 the five systems show every qualitative finding of the paper (MODEL.md
-section 9, checked in tests/test_sweep.py); the curves of the other two excitations are
-in the issue notes.
+``mesh="rectangular"`` gives instead an ideal rectangular stiffness wave of contact ratio
+1.56 and the same time mean, double/single stiffness ratio :data:`STIFFNESS_RATIO`, with
+the STE of a perfect involute (constant stress per unit load): a simpler excitation whose
+amplitude is set by that ratio (STE peak-to-peak W0 (1/k_s - 1/k_d): 3.8 um for 1.5,
+6.9 um for 2; the geometry-based table has 3.9 um at the paper's mean stiffness).
 
 >>> from dytem_fast.presets import ozguven1991
 >>> sys_a = ozguven1991("A")
@@ -65,22 +64,46 @@ TABLE2_FREQUENCIES = {
 
 MEAN_MESH_STIFFNESS = 1.477e6 * _LIN_STIFF  # N/m
 CONTACT_RATIO = 1.56
-STIFFNESS_RATIO = 1.5  # double / single contact stiffness of the preset mesh wave
+STIFFNESS_RATIO = 1.5  # double / single contact stiffness of the rectangular wave
+STEEL_MODULUS = 206e9  # Pa
+#: Young's modulus that gives the Table 1 pair the paper's mean mesh stiffness (Pa).
+EFFECTIVE_MODULUS = STEEL_MODULUS * MEAN_MESH_STIFFNESS / 3.09301465617e8
 BASE_RADIUS = 0.047  # m (base diameter 94 mm)
 BACKLASH = 0.1e-3  # m
 TEETH = 25
 
 NAMES = tuple(f"ozguven1991-{k}" for k in TABLE2)
+#: The same systems with the rectangular stiffness wave (``mesh="rectangular"``).
+RECTANGULAR_NAMES = tuple(f"{n}-rectangular" for n in NAMES)
 
 
-def ozguven1991(name: str) -> GearSystem:
-    """System ``name`` ("A".."E", or "ozguven1991-A".."-E") of the paper, in SI units."""
+def kubo_gears():
+    """The Table 1 pair with :data:`EFFECTIVE_MODULUS` (see the module docstring)."""
+    import dataclasses
+
+    from .mesh.geometry import kubo1991
+
+    return dataclasses.replace(kubo1991(), youngs_modulus1=EFFECTIVE_MODULUS,
+                               youngs_modulus2=EFFECTIVE_MODULUS)
+
+
+def ozguven1991(name: str, mesh: str = "geometry") -> GearSystem:
+    """System ``name`` ("A".."E", or "ozguven1991-A".."-E") of the paper, in SI units,
+    with the mesh ``"geometry"`` (default) or ``"rectangular"`` (module docstring)."""
     key = name.removeprefix("ozguven1991-").upper()
+    if key.endswith("-RECTANGULAR"):
+        key, mesh = key.removesuffix("-RECTANGULAR"), "rectangular"
     if key not in TABLE2:
-        raise ValidationError("preset", name, f"unknown preset; known: {', '.join(NAMES)}")
+        raise ValidationError("preset", name, f"unknown preset; known: {', '.join(NAMES + RECTANGULAR_NAMES)}")
     kb, kt1, kt2, cb = TABLE2[key]
     torque = 954.8 * _TORQUE
-    mesh = MeshTable.rectangular(MEAN_MESH_STIFFNESS, CONTACT_RATIO, STIFFNESS_RATIO, torque / BASE_RADIUS)
+    w0 = torque / BASE_RADIUS
+    if mesh == "geometry":
+        table = MeshTable.from_geometry(kubo_gears(), w0)
+    elif mesh == "rectangular":
+        table = MeshTable.rectangular(MEAN_MESH_STIFFNESS, CONTACT_RATIO, STIFFNESS_RATIO, w0)
+    else:
+        raise ValidationError("mesh", mesh, "must be 'geometry' or 'rectangular'")
     return GearSystem(
         inertia_drive=0.051 * _INERTIA,
         inertia_pinion=0.0102 * _INERTIA,
@@ -98,18 +121,17 @@ def ozguven1991(name: str) -> GearSystem:
         bearing_stiffness_gear=kb * _LIN_STIFF,
         bearing_damping_pinion=cb * _LIN_DAMP,
         bearing_damping_gear=cb * _LIN_DAMP,
-        drive_torque=torque,
-        load_torque=torque,
-        mesh=mesh,
+        drive_torque=torque,  # TL = TD R2/R1 = TD (R1 = R2), derived
+        mesh=table,
         backlash=BACKLASH,
         mesh_damping_ratio=0.10,
         shaft_damping_ratio=0.005,
-        name=f"ozguven1991-{key}",
+        name=f"ozguven1991-{key}" + ("" if mesh == "geometry" else "-rectangular"),
     )
 
 
 def preset(name: str) -> GearSystem:
-    """Any preset by its full name (``"ozguven1991-C"``)."""
+    """Any preset by its full name (``"ozguven1991-C"``, ``"ozguven1991-C-rectangular"``)."""
     if name.startswith("ozguven1991"):
         return ozguven1991(name)
-    raise ValidationError("preset", name, f"unknown preset; known: {', '.join(NAMES)}")
+    raise ValidationError("preset", name, f"unknown preset; known: {', '.join(NAMES + RECTANGULAR_NAMES)}")

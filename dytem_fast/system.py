@@ -219,6 +219,8 @@ class GearSystem:
             for t in targets:
                 fields[t] = si
         mesh = fields.pop("mesh", self.mesh)
+        if not isinstance(mesh, MeshTable):
+            raise ValidationError("mesh", type(mesh).__name__, "must be a MeshTable")
         relief = {g: mesh_changes.get(f"tip_relief_{g}", mesh_changes.get("tip_relief"))
                   for g in ("pinion", "gear")}
         if any(v is not None for v in relief.values()):

@@ -76,7 +76,7 @@ def test_tip_relief_sweep_and_its_effect():
     # STE peak-to-peak falls (see tests/test_mesh_ste.py) and so does the DTE.
     assert df["dte_pp"].iloc[1] < 0.5 * df["dte_pp"].iloc[0]
     with pytest.raises(Exception, match="tip_relief"):
-        load_system("ozguven1991-C").replace(tip_relief=1e-5)
+        load_system("ozguven1991-C-rectangular").replace(tip_relief=1e-5)
 
 
 def test_mesh_command(tmp_path):
@@ -92,6 +92,8 @@ def test_mesh_command(tmp_path):
     assert table.contact_ratio == pytest.approx(kubo_like_ratio(), rel=1e-9)
     assert (tmp_path / "m.png").stat().st_size > 10_000
     res = runner.invoke(app, ["mesh", "ozguven1991-A"])
+    assert res.exit_code == 0 and "geometry" in res.output
+    res = runner.invoke(app, ["mesh", "ozguven1991-A-rectangular"])
     assert res.exit_code == 0 and "rectangular" in res.output
     gear_file.write_text('[gears]\nz1 = 25\nz2 = 25\nmodule = "4 mm"\nface_width = "15 mm"\n')
     res = runner.invoke(app, ["mesh", str(gear_file)])

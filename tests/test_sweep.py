@@ -82,9 +82,11 @@ def test_bad_sweep_input_names_the_key():
 
 @pytest.fixture(scope="module")
 def paper_curves():
-    """Systems A, C, D, E on a 500 rpm grid: coarse, but enough to place the peaks."""
+    """Systems A, C, D, E on a 250 rpm grid: coarse, but enough to place the peaks (with
+    the geometry-based mesh, A peaks at 10 000 rpm and C at 9750: a 500 rpm grid puts
+    both on 10 000)."""
     systems = {k: ozguven1991(k) for k in "ACDE"}
-    rpm = np.arange(4000.0, 16001.0, 500.0)
+    rpm = np.arange(4000.0, 16001.0, 250.0)
     return sweep(systems, rpm, settle_cycles=60, record_cycles=10)
 
 
