@@ -59,7 +59,9 @@ P_KBAR, P_CBAR = 22, 23  # approximate method: constant stiffness and damping
 P_FMESH = 24  # mesh frequency (Hz): phi = f t
 P_METHOD = 25  # 0 STE method, 1 approximate method
 P_MODEL = 26  # 0 DYTEM (6 DOF), 1 DYTE (gear pair only)
-N_PARAMS = 27
+#: reciprocals 1/ID, 1/I1, 1/I2, 1/IL, 1/m1, 1/m2 (the rhs multiplies: no divisions)
+P_JD, P_J1, P_J2, P_JL, P_N1, P_N2 = 27, 28, 29, 30, 31, 32
+N_PARAMS = 33
 
 METHOD_STE, METHOD_APPROX = 0, 1
 MODEL_DYTEM, MODEL_DYTE = 0, 1
@@ -193,26 +195,26 @@ def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
         dy[0] = 0.0
         dy[1] = 0.0
         dy[2] = y[3]
-        dy[3] = (p[P_TD] - w * p[P_R1]) / p[P_I1]
+        dy[3] = (p[P_TD] - w * p[P_R1]) * p[P_J1]
         dy[4] = y[5]
-        dy[5] = (w * p[P_R2] - p[P_TL]) / p[P_I2]
+        dy[5] = (w * p[P_R2] - p[P_TL]) * p[P_J2]
         for i in range(6, 12):
             dy[i] = 0.0
         return w
     tw1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
     tw2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
     dy[0] = y[1]
-    dy[1] = (p[P_TD] - tw1) / p[P_ID]
+    dy[1] = (p[P_TD] - tw1) * p[P_JD]
     dy[2] = y[3]
-    dy[3] = (tw1 - w * p[P_R1]) / p[P_I1]
+    dy[3] = (tw1 - w * p[P_R1]) * p[P_J1]
     dy[4] = y[5]
-    dy[5] = (w * p[P_R2] - tw2) / p[P_I2]
+    dy[5] = (w * p[P_R2] - tw2) * p[P_J2]
     dy[6] = y[7]
-    dy[7] = (tw2 - p[P_TL]) / p[P_IL]
+    dy[7] = (tw2 - p[P_TL]) * p[P_JL]
     dy[8] = y[9]
-    dy[9] = (w - p[P_C1] * y[9] - p[P_K1] * y[8]) / p[P_M1]
+    dy[9] = (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
     dy[10] = y[11]
-    dy[11] = (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) / p[P_M2]
+    dy[11] = (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
     return w
 
 

@@ -20,7 +20,7 @@ from . import dopri5 as K
 
 METHODS = {"ste": K.METHOD_STE, "approximate": K.METHOD_APPROX}
 MODELS = {"dytem": K.MODEL_DYTEM, "dyte": K.MODEL_DYTE}
-STARTS = ("steady", "transient")
+STARTS = ("steady", "transient", "shooting")  # shooting: dytem_fast/shooting.py
 SOLVERS = ("adaptive", "fixed")
 
 STATUS_NAMES = {K.OK: "ok", K.MAX_STEPS: "max_steps", K.STEP_UNDERFLOW: "step_underflow",
@@ -46,6 +46,10 @@ METRIC_UNITS = {
     "settled": "-", "settle_change": "-",
     "steps": "-", "rejected_steps": "-", "rhs_evals": "-", "max_error_estimate": "-",
     "located_switches": "-", "status": "-",
+    # --- start = "shooting" (dytem_fast/shooting.py, dytem_fast/continuation.py)
+    "converged": "-", "newton_iterations": "-", "shooting_residual": "-", "floquet_max": "-",
+    "stable": "-", "orbit_cycles": "mesh cycles",
+    "branch": "-", "coexisting": "-", "jump": "-",
 }
 
 METRIC_DOC = {
@@ -71,6 +75,17 @@ METRIC_DOC = {
     "max_error_estimate": "largest embedded error norm of an accepted step (<= 1 adaptive)",
     "located_switches": "contact switches located on the dense output (whole run)",
     "status": "ok, max_steps, step_underflow or non_finite",
+    # --- start = "shooting" (dytem_fast/shooting.py, dytem_fast/continuation.py)
+    "converged": "Newton found the periodic orbit (else the row is the time-marched fallback)",
+    "newton_iterations": "Newton iterations (Jacobian solves), all attempts of the point",
+    "shooting_residual": "closure error |z(T) - z(0)| in the energy norm: sqrt(E / E_st), "
+                         "E_st = W0^2 / (2 k) the static mesh strain energy",
+    "floquet_max": "largest modulus of the Floquet multipliers (rigid-body pair excluded)",
+    "stable": "floquet_max < 1 (NA where no orbit was found)",
+    "orbit_cycles": "period of the orbit found, in mesh cycles (0: none, time-marched)",
+    "branch": "continuation direction of the row: up, down (or middle: unstable orbit)",
+    "coexisting": "the up and down branches give different steady states at this speed",
+    "jump": "the last point of its branch: the next speed jumps to another solution",
 }
 
 SETTLED_TOLERANCE = 0.01  # of W0
@@ -162,6 +177,9 @@ def params_vector(system: GearSystem, rpm: float, settings: Settings) -> np.ndar
     p[K.P_FMESH] = s.mesh_frequency(rpm)
     p[K.P_METHOD] = METHODS[settings.method]
     p[K.P_MODEL] = MODELS[settings.model]
+    for j, i in ((K.P_JD, K.P_ID), (K.P_J1, K.P_I1), (K.P_J2, K.P_I2), (K.P_JL, K.P_IL),
+                 (K.P_N1, K.P_M1), (K.P_N2, K.P_M2)):
+        p[j] = 1.0 / p[i]
     return p
 
 
