@@ -170,45 +170,54 @@ def _progress_bar():
 @_guard
 def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
           output: Optional[Path] = typer.Option(None, "-o", "--output", help="Results file (.parquet); default: the file's `output`."),
-          threads: Optional[int] = typer.Option(None, "--threads", help="Worker threads (default: all cores)."),
-          yes: bool = typer.Option(False, "--yes", "-y", help="Run grids above the size limit without asking.")):
-    """Run a sweep file on all cores and write its results to Parquet."""
-    from .config import MAX_POINTS_WITHOUT_CONFIRMATION, load_sweep
-    from .results import write_results
-    from .sweeper import build_grid, results_frame, run_grid
-    from .kernel.pack import Settings
+          threads: Optional[int] = typer.Option(None, "--threads", help="Worker threads (default: all cores); on Dask: threads per task."),
+          yes: bool = typer.Option(False, "--yes", "-y", help="Run grids above the size limit without asking."),
+          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on Dask: tcp://HOST:PORT of a running `dask scheduler`, or local[:N] for a local cluster of N worker processes."),
+          resume: bool = typer.Option(False, "--resume", help="Finish an interrupted run of this sweep: compute only the missing parts."),
+          chunk_points: Optional[int] = typer.Option(None, "--chunk-points", help="Grid points per Parquet part (default: about 256 parts of 500-20000 points)."),
+          layout: str = typer.Option("auto", "--layout", help="file (one Parquet file), dataset (a folder of parts) or auto (file up to 250000 points).")):
+    """Run a sweep file on all cores (or a Dask cluster) and write its results to Parquet.
+
+    Finished parts of the grid are written as they complete, so an interrupted run
+    (Ctrl-C, a crash) keeps them, and `--resume` computes only the rest."""
+    from .config import load_sweep
+    from .store import IncompleteSweep, run_sweep, staging_dir
 
     spec = load_sweep(sweep_file)
     out = output or spec.output
-    if out.suffix != ".parquet":
-        from .errors import ValidationError
 
-        raise ValidationError("output", str(out), "results are written as a .parquet file")
-    n = spec.n_points
-    if n > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
-        typer.echo(f"{sweep_file}: {n} points (limit without --yes: "
-                   f"{MAX_POINTS_WITHOUT_CONFIRMATION}); rerun with --yes to start.", err=True)
-        raise typer.Exit(2)
-    settings = Settings(**spec.settings)
-    grid = build_grid(spec.systems, spec.rpm, vary=spec.vary, settings=settings,
-                      method=spec.methods, model=spec.models)
+    def confirm(est) -> bool:
+        if yes:
+            typer.echo(f"{sweep_file}: {est}", err=True)
+            return True
+        if not (sys.stdin.isatty() and sys.stderr.isatty()):
+            return False
+        return typer.confirm(f"{sweep_file}: {est}. Start?", err=True)
+
     bar, update = _progress_bar()
-    t0 = time.perf_counter()
-    if bar is not None:
-        with bar:
-            red, status = run_grid(grid, threads=threads, progress=update)
-    else:
-        red, status = run_grid(grid, threads=threads)
-    wall = time.perf_counter() - t0
-    df = results_frame(grid, red, status)
-    write_results(df, out, sweep_text=spec.text, settings=dict(settings.__dict__))
-    failed = int((df["status"].astype(str) != "ok").sum())
-    unsettled = int((~df["settled"]).sum())
-    typer.echo(f"{spec.title}: {len(df)} points in {wall:.1f} s ({len(df) / wall:.1f} points/s), "
-               f"{failed} failed, {unsettled} not settled -> {out}")
-    if failed:
-        for _, row in df[df["status"].astype(str) != "ok"].head(5).iterrows():
-            typer.echo(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: {row['message']}", err=True)
+    try:
+        if bar is not None:
+            with bar:
+                s = run_sweep(spec, out, threads=threads, scheduler=scheduler, resume=resume,
+                              progress=update, chunk_points=chunk_points, layout=layout,
+                              confirm=confirm)
+        else:
+            s = run_sweep(spec, out, threads=threads, scheduler=scheduler, resume=resume,
+                          chunk_points=chunk_points, layout=layout, confirm=confirm)
+    except (KeyboardInterrupt, IncompleteSweep) as exc:
+        staging = staging_dir(Path(out).absolute())
+        done = len(list(staging.glob("part-*.parquet"))) if staging.is_dir() else 0
+        why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc}"
+        typer.echo(f"{why}\n{done} complete parts are kept in {staging}; rerun with --resume "
+                   "to compute only the rest", err=True)
+        raise typer.Exit(130 if isinstance(exc, KeyboardInterrupt) else 1)
+    if s.skipped:
+        typer.echo(f"{s.skipped} of {s.chunks} parts were already done")
+    rate = f" ({s.points / s.wall_s:.1f} points/s)" if s.computed == s.chunks and s.wall_s > 0 else ""
+    typer.echo(f"{spec.title}: {s.points} points in {s.wall_s:.1f} s{rate}, "
+               f"{s.failed} failed, {s.unsettled} not settled -> {s.path}")
+    for row in s.failures:
+        typer.echo(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: {row['message']}", err=True)
 
 
 # ------------------------------------------------------------------------ mesh
@@ -266,6 +275,31 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
     out = output or results.with_suffix(".png")
     plot_results(df, out, title=title)
     typer.echo(f"figure: {out}")
+
+
+# ----------------------------------------------------------------------- peaks
+@app.command()
+@_guard
+def peaks(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`."),
+          rpm_min: Optional[float] = typer.Option(None, help="Lowest pinion speed considered (rev/min)."),
+          rpm_max: Optional[float] = typer.Option(None, help="Highest pinion speed considered (rev/min).")):
+    """The peak of each dynamic-factor curve: its value and pinion speed (rev/min), the
+    largest jump between neighbouring speeds, failed and unsettled points."""
+    import pandas as pd
+
+    from .results import read_results
+    from .summary import peaks as find_peaks
+
+    df = read_results(results)
+    table = find_peaks(df, rpm_min=rpm_min, rpm_max=rpm_max)
+    units = df.attrs.get("units", {})
+    fmt = {c: ("{:.0f}".format if c.endswith("_rpm") else "{:.4g}".format)
+           for c in table.columns if table[c].dtype.kind == "f"}
+    heads = [c if c.endswith(("_max", "_rpm")) or c in ("jump", "points", "failed", "unsettled")
+             or units.get(c, "-") == "-" else f"{c} ({units[c]})" for c in table.columns]
+    with pd.option_context("display.width", 250, "display.max_columns", 40):
+        typer.echo(table.to_string(index=False, formatters=fmt, header=heads))
+    typer.echo("df_*_max, jump: dynamic factor (-); df_*_rpm, jump_rpm, unsettled: pinion speed (rev/min)")
 
 
 def main():

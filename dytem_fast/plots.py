@@ -38,6 +38,8 @@ def varied_columns(df: pd.DataFrame) -> list[str]:
 
 
 def _fmt(value, unit: str) -> str:
+    if isinstance(value, float) and unit == "m" and abs(value) < 1e-3:
+        return f"{value * 1e6:.4g} um"  # tip relief, backlash: micrometres
     if isinstance(value, float):
         return f"{value:.4g} {unit}".strip() if unit not in ("-", "") else f"{value:.4g}"
     return str(value)
@@ -74,6 +76,8 @@ def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "
     for ax, metric in zip(axes, metrics):
         for label, sub in _groups(ok, units):
             style = "--" if "branch" in sub and (sub["branch"] == "down").all() else "-"
+            if "model" in sub and (sub["model"].astype(str) == "dyte").all():
+                style = ":"  # the gear-pair-only model, drawn over the 6-DOF curve
             ax.plot(sub["rpm"], sub[metric], style, lw=1.4, label=label)
         ax.set_xlabel("pinion speed (rev/min)")
         ax.set_ylabel(names.get(metric, metric) + " (-)")
@@ -108,11 +112,11 @@ def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pin
 
 def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None):
     """The natural figure of a result table: heat maps (pinion, gear) for a 2-D sweep of
-    one system over speed x one parameter with more than 3 values, else curves. Saves
+    one system over speed x one parameter with more than 6 values, else curves. Saves
     to ``path`` when given; returns the Figure."""
     plt = _plt()
     varied = varied_columns(df)
-    two_d = (len(varied) == 1 and df["system"].nunique() == 1 and df[varied[0]].nunique() > 3)
+    two_d = (len(varied) == 1 and df["system"].nunique() == 1 and df[varied[0]].nunique() > 6)
     if two_d:
         fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
         for ax, metric in zip(axes, ("df_pinion", "df_gear")):
