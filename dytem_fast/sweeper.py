@@ -140,7 +140,10 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
     from .units import to_si
 
     combos = list(itertools.product(*(vals for _, vals in groups))) or [()]
-    label_rows, params, y0s, table_id, w0s, static, omega_max = [], [], [], [], [], [], []
+    # Column-wise: one parameter row per system variant, repeated over the speeds (only
+    # the mesh frequency depends on the speed), so memory and time per point stay small.
+    nr = rpm_arr.size
+    label_parts, params, y0s, table_id, w0s, static, omega_max = [], [], [], [], [], [], []
     tables: list = []
     table_index: dict[int, int] = {}
     for name in names:
@@ -154,28 +157,26 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
             if id(mesh) not in table_index:
                 table_index[id(mesh)] = len(tables)
                 tables.append(mesh)
-            tid = table_index[id(mesh)]
-            y0 = initial_state(sys_, run_set)
             if run_set.model == "dyte":
                 w_max = math.sqrt(sys_.mesh.mean_stiffness / sys_.mesh_mass)
             else:
                 w_max = float(natural_frequencies(sys_)[-1])
-            st = static_maxima(mesh, settings.points_per_cycle)
-            for r in rpm_arr:
-                p = params_vector(sys_, float(r), run_set)
-                params.append(p)
-                y0s.append(y0)
-                table_id.append(tid)
-                w0s.append(sys_.static_load)
-                static.append(st)
-                omega_max.append(w_max)
-                label_rows.append({"system": name, "model": models[name], "method": methods[name],
-                                   **si_values, "rpm": float(r),
-                                   "mesh_frequency": float(p[K.P_FMESH])})
-    labels = pd.DataFrame(label_rows)
-    return Grid(labels, np.array(params), np.array(y0s), np.array(table_id, dtype=np.int64),
-                np.array(w0s), np.array(static), _concat_tables(tables), settings,
-                np.array(omega_max))
+            p = np.repeat(params_vector(sys_, float(rpm_arr[0]), run_set)[None, :], nr, axis=0)
+            p[:, K.P_FMESH] = [sys_.mesh_frequency(float(r)) for r in rpm_arr]
+            params.append(p)
+            y0s.append(np.repeat(initial_state(sys_, run_set)[None, :], nr, axis=0))
+            table_id.append(np.full(nr, table_index[id(mesh)], dtype=np.int64))
+            w0s.append(np.full(nr, sys_.static_load))
+            static.append(np.repeat(np.asarray(static_maxima(mesh, settings.points_per_cycle),
+                                               dtype=float)[None, :], nr, axis=0))
+            omega_max.append(np.full(nr, w_max))
+            label_parts.append(pd.DataFrame({"system": name, "model": models[name],
+                                             "method": methods[name], **si_values,
+                                             "rpm": rpm_arr, "mesh_frequency": p[:, K.P_FMESH]}))
+    labels = pd.concat(label_parts, ignore_index=True)
+    return Grid(labels, np.concatenate(params), np.concatenate(y0s), np.concatenate(table_id),
+                np.concatenate(w0s), np.concatenate(static), _concat_tables(tables), settings,
+                np.concatenate(omega_max))
 
 
 def _concat_tables(tables):
