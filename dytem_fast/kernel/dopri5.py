@@ -225,7 +225,7 @@ def dp_step(t, y, h, K, ynew, ytmp, p, km, xs, period, interp, phi_lo, phi_hi, l
     """One DP5(4) step from (t, y) with K[0] = f(t, y) given. Writes the 5th-order
     solution to ``ynew`` and f(t+h, ynew) to K[6] (FSAL); returns the RMS error norm
     sqrt(sum((err_i / sk_i)^2) / n_active), sk_i = atol + rtol max(|y_i|, |ynew_i|)."""
-    n = y.size
+    n = 12  # a compile-time constant: the stage loops unroll and vectorise
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
     rhs(t + C2 * h, ytmp, K[1], p, km, xs, period, interp, phi_lo, phi_hi, lock)
@@ -270,7 +270,7 @@ def dense(theta, h, y, K, out):
     b4 = h * (P[4][0] * t1 + P[4][1] * t2 + P[4][2] * t3 + P[4][3] * t4)
     b5 = h * (P[5][0] * t1 + P[5][1] * t2 + P[5][2] * t3 + P[5][3] * t4)
     b6 = h * (P[6][0] * t1 + P[6][1] * t2 + P[6][2] * t3 + P[6][3] * t4)
-    for i in range(y.size):
+    for i in range(12):
         out[i] = y[i] + (b0 * K[0, i] + b1 * K[1, i] + b2 * K[2, i] + b3 * K[3, i]
                          + b4 * K[4, i] + b5 * K[5, i] + b6 * K[6, i])
 
@@ -311,10 +311,38 @@ def initial_step(t, y, f0, ytmp, f1, p, km, xs, period, interp, phi_lo, phi_hi, 
 
 # ========================================================== output reductions
 @njit(**JIT)
-def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps,
+def engagement_extremes(share, s1, s2, eps, ppc, ext):
+    """ext[0..2, m]: max over the pairs in contact at output phase m / ppc (mesh cycles) of
+    the load share s, s sigma1 and s sigma2; ext[3..5, m]: their minima. The output points
+    sit at these phases in every cycle, so ``record`` needs no engagement look-ups (the
+    same phases as :func:`dytem_fast.kernel.pack.static_maxima`)."""
+    npair = int(math.ceil(eps)) + 1
+    for m in range(ppc):
+        frac = m / ppc
+        for r in range(3):
+            ext[r, m] = -math.inf
+            ext[r + 3, m] = math.inf
+        for q in range(npair):
+            xi = frac + q
+            sq = engagement(xi, share, eps)
+            if sq > 0.0:
+                a1 = sq * engagement(xi, s1, eps)
+                a2 = sq * engagement(xi, s2, eps)
+                ext[0, m] = max(ext[0, m], sq)
+                ext[1, m] = max(ext[1, m], a1)
+                ext[2, m] = max(ext[2, m], a2)
+                ext[3, m] = min(ext[3, m], sq)
+                ext[4, m] = min(ext[4, m], a1)
+                ext[5, m] = min(ext[5, m], a2)
+
+
+@njit(**JIT)
+def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps, ext,
            n_pre0, n_rec0, track0, red, hist, prev_reg):
     """Evaluate the outputs at output point ``j`` (time t, state y) and fold them into the
-    reductions; write history row ``j - n_rec0`` when a history is kept. Returns the regime."""
+    reductions; write history row ``j - n_rec0`` when a history is kept. Returns the regime.
+    ``ext`` holds the extremes of the pairs' load shares at each output phase
+    (:func:`engagement_extremes`)."""
     wd, wb, k, x = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
     reg = regime_of(wd, wb)
     w = branch(reg, wd, wb)
@@ -337,18 +365,13 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
         tq1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
         tq2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
     phi = p[P_FMESH] * t
-    frac = phi - math.floor(phi + 1e-9)
-    if frac < 0.0:
-        frac = 0.0
-    npair = int(math.ceil(eps)) + 1
-    for q in range(npair):
-        xi = frac + q
-        s = engagement(xi, share, eps)
-        if s > 0.0:
-            fq = w * s
-            red[R_MAX_PAIR] = max(red[R_MAX_PAIR], fq)
-            red[R_MAX_S1] = max(red[R_MAX_S1], fq * engagement(xi, s1, eps))
-            red[R_MAX_S2] = max(red[R_MAX_S2], fq * engagement(xi, s2, eps))
+    # the largest pair force and root stresses: w times the largest (w >= 0) or the
+    # smallest (w < 0) share (and share x stress per unit load) of the pairs in contact
+    m = j % ext.shape[1]
+    o = 0 if w >= 0.0 else 3
+    red[R_MAX_PAIR] = max(red[R_MAX_PAIR], w * ext[o, m])
+    red[R_MAX_S1] = max(red[R_MAX_S1], w * ext[o + 1, m])
+    red[R_MAX_S2] = max(red[R_MAX_S2], w * ext[o + 2, m])
     if red[R_N] == 0.0:
         red[R_X_REF] = dte
     dx = dte - red[R_X_REF]
@@ -448,6 +471,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     ynew = np.empty(n)
     ytmp = np.empty(n)
     f1 = np.empty(n)
+    ext = np.empty((6, ppc))
+    engagement_extremes(share, s1, s2, eps, ppc, ext)
     reset_reductions(red)
     n_active = 4 if p[P_MODEL] == MODEL_DYTE else 12
     fm = p[P_FMESH]
@@ -489,7 +514,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     lock = regime_of(wd, wb) if (locate == 1 and fixed == 0) else 0
     rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
     nfev = 1
-    prev_reg = record(0, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps,
+    prev_reg = record(0, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps, ext,
                       n_pre0, n_rec0, track0, red, hist, 0)
     j_next = 1
     steps = 0
@@ -650,7 +675,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                 th = min(th, 1.0)
             dense(th, h_try, y, K, ytmp)
             prev_reg = record(j_next, tj, ytmp, p, km, xs, period, interp, phi_lo, phi_hi,
-                              share, s1, s2, eps, n_pre0, n_rec0, track0, red, hist, prev_reg)
+                              share, s1, s2, eps, ext, n_pre0, n_rec0, track0, red, hist, prev_reg)
             j_next += 1
         # ---- advance
         for i in range(n):
@@ -695,7 +720,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
         # ---- output at the step end
         if j_next < n_out and abs(j_next * spacing - t) <= tol_out:
             prev_reg = record(j_next, t, y, p, km, xs, period, interp, phi_lo, phi_hi,
-                              share, s1, s2, eps, n_pre0, n_rec0, track0, red, hist, prev_reg)
+                              share, s1, s2, eps, ext, n_pre0, n_rec0, track0, red, hist, prev_reg)
             j_next += 1
         # ---- next step size
         if fixed == 0:
