@@ -7,6 +7,7 @@ only (it costs about half a second), so that ``dytem --version`` stays fast.
 from __future__ import annotations
 
 import math
+import re
 from functools import lru_cache
 
 from .errors import ValidationError
@@ -20,6 +21,23 @@ def _registry():
     return ureg
 
 
+#: what a quantity string may hold: a number and unit names with * / ** ^ and parentheses
+_QUANTITY_TEXT = re.compile(r"[\w\s.+\-*/^()%°µ]{1,100}")
+#: a power: its exponent must be a short literal, not raised again (9**9**9 hangs pint)
+_POWER = re.compile(r"(\*\*|\^)\s*(\(\s*)?[-+]?\d{1,2}(\.\d{1,3})?(?![\d.])(\s*\))?(?!\s*(\*\*|\^))")
+
+
+def _check_quantity_text(value: str, unit: str, key: str) -> None:
+    if not _QUANTITY_TEXT.fullmatch(value):
+        example = f"1.5e9 {unit}" if unit not in ("", "1", "-") else "1.5"
+        raise ValidationError(key, value, f"must be a number with a unit such as '{example}' (letters, "
+                                          "digits, spaces, . + - * / ** ^ ( ); at most 100 characters)")
+    rest = _POWER.sub(" ", value)
+    if "**" in rest or "^" in rest or re.search(r"\)\s*(\*\*|\^)", value):
+        raise ValidationError(key, value, "a power needs a short number as exponent (m**2, s^-1), "
+                                          "not an expression")
+
+
 def to_si(value, unit: str, key: str = "value") -> float:
     """Convert a number (taken as SI) or a unit string to a float in ``unit``.
 
@@ -31,6 +49,7 @@ def to_si(value, unit: str, key: str = "value") -> float:
     if isinstance(value, (int, float)):
         out = float(value)
     elif isinstance(value, str):
+        _check_quantity_text(value, unit, key)
         ureg = _registry()
         try:
             q = ureg.Quantity(value)

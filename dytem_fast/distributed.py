@@ -1,0 +1,274 @@
+"""The Dask backend of :func:`dytem_fast.store.run_sweep`: chunks of grid points as tasks.
+
+What travels: each task gets the *slice of the flattened grid* for its chunk (the
+kernel's parameter rows, initial states, table ids: about 0.4 kB a point, so 0.2-8 MB a
+task) and the concatenated mesh tables (embedded when small, else scattered once to
+every worker). The worker wraps them in a :class:`~dytem_fast.sweeper.Grid` and calls
+``sweeper.run_grid`` with N threads over the GIL-free kernel; it returns only the raw
+reductions and status codes (0.3 kB a point). The client turns them into rows and writes
+the chunk's Parquet part (workers need neither the sweep file, nor its system files, nor
+the output folder: no shared file system). Shipping the arrays rather than the sweep
+text means the workers compute from exactly the bytes a local run uses (results equal
+bit for bit on the same CPU type), without rebuilding a grid per task (40 us a point) and
+without reading files that may not exist on a worker host.
+
+Submission is a sliding window (twice the cluster's Dask threads, costliest chunks
+first), so the client and the scheduler hold only the chunks in flight. A worker lost
+mid-task is handled by Dask (its tasks go to other workers, ``allowed-failures`` times);
+a chunk that still fails is reported at the end, the other chunks are written, and
+``--resume`` retries it. A task refuses to run on a worker whose dytem_fast, numba or
+numpy version differs from the client's (the results would not be the same bits).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import os
+import re
+import signal
+import threading
+from urllib.parse import urlparse
+
+from .errors import ValidationError
+
+#: mesh tables above this size are scattered once instead of embedded in every task
+SCATTER_TABLES_BYTES = 8 << 20
+
+
+def parse_scheduler(scheduler: str) -> tuple[str, int | None]:
+    """("local", n) for ``local`` / ``local:N``, else ("address", None)."""
+    s = str(scheduler).strip()
+    m = re.fullmatch(r"local(?::(\d+))?", s)
+    if m:
+        n = int(m.group(1)) if m.group(1) else None
+        if n is not None and n < 1:
+            raise ValidationError("scheduler", s, "local:N needs N >= 1 worker processes")
+        return "local", n
+    if "://" not in s and not re.fullmatch(r"[\w.\-]+:\d+", s):
+        raise ValidationError("scheduler", s, "must be local, local:N or a Dask scheduler address "
+                                              "such as tcp://host:8786")
+    return "address", None
+
+
+def _import_distributed():
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise ValidationError("scheduler", "dask", "needs dask.distributed: "
+                                                   "pip install 'dask[distributed]'") from None
+
+
+def _affinity_cores() -> int:
+    from .sweeper import default_threads
+
+    return default_threads()
+
+
+def _host(address: str) -> str:
+    return urlparse(address).hostname or address
+
+
+class Backend:
+    """A connected Dask client (and the LocalCluster it started, if any)."""
+
+    def __init__(self, client, cluster=None, label: str = ""):
+        self.client = client
+        self.cluster = cluster
+        self.name = label
+
+    # ---- the cluster
+    def workers(self) -> dict:
+        info = self.client.scheduler_info(n_workers=-1)
+        return info.get("workers", {})
+
+    def host_share(self) -> dict[str, int]:
+        """Dask threads per host (tasks that can run at once on it)."""
+        share: dict[str, int] = {}
+        for addr, w in self.workers().items():
+            h = _host(addr)
+            share[h] = share.get(h, 0) + int(w.get("nthreads", 1))
+        return share
+
+    def slots(self) -> int:
+        return max(1, sum(int(w.get("nthreads", 1)) for w in self.workers().values()))
+
+    def cores(self) -> int:
+        """Cores of the cluster: per host, the largest affinity a worker reports."""
+        try:
+            per_worker = self.client.run(_affinity_cores)
+        except Exception:
+            return self.slots()
+        per_host: dict[str, int] = {}
+        for addr, c in per_worker.items():
+            h = _host(addr)
+            per_host[h] = max(per_host.get(h, 0), int(c))
+        return max(1, sum(per_host.values()))
+
+    def close(self) -> None:
+        try:
+            self.client.close()
+        finally:
+            if self.cluster is not None:
+                self.cluster.close()
+
+    # ---- the run
+    def run(self, grid, plan, todo: list[int], *, threads: int | None, on_done) -> None:
+        """Run the chunks ``todo``; ``on_done(i, red, status)`` is called in this thread as
+        each finishes. Raises :class:`~dytem_fast.store.IncompleteSweep` naming the chunks
+        that failed, after all the others are done."""
+        from distributed import as_completed
+
+        from .store import IncompleteSweep, subgrid
+
+        client = self.client
+        tables = grid.tables
+        nbytes = sum(getattr(a, "nbytes", 0) for a in tables)
+        if nbytes > SCATTER_TABLES_BYTES:
+            tables_arg = client.scatter(list(tables), broadcast=True, hash=True)
+        else:
+            tables_arg = list(tables)
+        share = self.host_share()
+        vers = versions()
+        cost = grid.cost()
+        order = sorted(todo, key=lambda i: -float(cost[plan.rows(i)].sum()))
+        pending = iter(order)
+        futures: dict = {}
+        ac = as_completed(loop=client.loop)  # not default_client(): another Client may be the default
+        failures: list[tuple[int, BaseException]] = []
+
+        def submit_next() -> bool:
+            i = next(pending, None)
+            if i is None:
+                return False
+            sub = subgrid(grid, plan.rows(i))
+            payload = dataclasses.replace(sub, labels=None, tables=None)  # run_grid needs neither
+            fut = client.submit(_chunk_task, payload, tables_arg, threads, share, vers,
+                                key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
+            futures[fut.key] = (i, fut)
+            ac.add(fut)
+            return True
+
+        def fill() -> None:  # the window follows the cluster as workers join or leave
+            window = 2 * self.slots() + 2
+            while len(futures) < window and submit_next():
+                pass
+
+        try:
+            fill()
+            for fut in ac:
+                i, _ = futures.pop(fut.key)
+                try:
+                    red, status = fut.result()
+                except Exception as exc:  # KilledWorker, or an error inside the task
+                    failures.append((i, exc))
+                else:
+                    on_done(i, red, status)
+                fut.release()
+                fill()
+        finally:
+            left = [f for _, f in futures.values()]
+            if left:
+                client.cancel(left)
+        if failures:
+            i, exc = failures[0]
+            rows = plan.rows(i)
+            raise IncompleteSweep(f"{len(failures)} chunk(s) failed on the cluster; first: chunk {i} "
+                                  f"(grid points {rows[0]}-{rows[-1]}): {type(exc).__name__}: {exc}. "
+                                  "The other chunks are written; rerun with --resume to retry.")
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint():
+    """Worker processes started inside inherit SIGINT ignored: Ctrl-C in a terminal goes to
+    the whole process group, and only the client should stop (it closes the cluster)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def connect(scheduler: str, timeout: float = 30.0) -> Backend:
+    """Connect to a scheduler address (waiting up to ``timeout`` s), or start a
+    LocalCluster of N single-threaded worker processes for ``local[:N]`` (default N:
+    the cores available)."""
+    kind, n = parse_scheduler(scheduler)
+    _import_distributed()
+    from distributed import Client, LocalCluster
+
+    if kind == "local":
+        from .sweeper import default_threads
+
+        cores = default_threads()
+        n = n or cores
+        with _workers_ignore_sigint():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+        try:
+            client = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+        return Backend(client, cluster, label=f"dask local:{n}")
+    try:
+        client = Client(scheduler, timeout=f"{float(timeout)}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ValidationError("scheduler", scheduler, f"cannot connect to the Dask scheduler ({exc})") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (OSError, TimeoutError):
+        client.close()
+        raise ValidationError("scheduler", scheduler, f"no Dask worker joined within {timeout:g} s; "
+                              f"start one on each host: dask worker {scheduler}") from None
+    return Backend(client, None, label=f"dask {scheduler}")
+
+
+# -------------------------------------------------------------- on the worker
+def task_threads(requested: int | None, host_share: dict | None) -> int:
+    """Threads for one task: ``requested``, else DYTEM_THREADS or NUMBA_NUM_THREADS from
+    the worker's environment, else the worker's cores / the Dask threads on its host."""
+    if requested:
+        return int(requested)
+    for var in ("DYTEM_THREADS", "NUMBA_NUM_THREADS"):
+        val = os.environ.get(var)
+        if val and val.isdigit() and int(val) >= 1:
+            return int(val)
+    cores = _affinity_cores()
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        share = (host_share or {}).get(_host(w.address)) or w.state.nthreads
+    except Exception:
+        share = 1
+    return max(1, cores // max(1, int(share)))
+
+
+def versions() -> dict:
+    """The versions that decide the results' bits: a worker must match the client."""
+    import numba
+    import numpy
+
+    from . import __version__
+
+    return {"dytem_fast": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
+
+
+def _chunk_task(payload, tables, threads, host_share, client_versions):
+    """One chunk on a worker: the same kernel and run_grid as a local run."""
+    from .store import block_size_for
+    from .sweeper import run_grid
+
+    mine = versions()
+    if mine != client_versions:
+        raise RuntimeError(f"this worker runs {mine}, the client {client_versions}: install the "
+                           "same versions on every worker host (results must be identical)")
+
+    grid = dataclasses.replace(payload, tables=tuple(tables))
+    n = task_threads(threads, host_share)
+    return run_grid(grid, threads=n, block_size=block_size_for(grid.size, n))

@@ -1,0 +1,169 @@
+"""The Dask backend on a real LocalCluster: same rows bit for bit as a local run, and a
+worker killed mid-sweep or an interrupted client loses and duplicates nothing."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from dytem_fast import store  # noqa: E402
+from dytem_fast.distributed import connect, parse_scheduler, task_threads  # noqa: E402
+from dytem_fast.errors import ValidationError  # noqa: E402
+from dytem_fast.results import read_results  # noqa: E402
+from dytem_fast.store import run_sweep  # noqa: E402
+
+from test_store import TINY, Interrupt, interrupt_after, reference, same_rows, write_sweep  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two single-threaded worker processes (what `dask worker --nthreads 1` gives)."""
+    import logging
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0", silence_logs=logging.ERROR) as c:
+        yield c
+
+
+@pytest.fixture
+def client(cluster):
+    with distributed.Client(cluster) as c:
+        yield c
+        c.wait_for_workers(2, timeout=60)  # leave the cluster whole for the next test
+
+
+def test_cluster_rows_equal_a_local_run(tmp_path, cluster, client):
+    path = write_sweep(tmp_path)
+    s = run_sweep(path, tmp_path / "dask.parquet", scheduler=cluster.scheduler_address,
+                  chunk_points=5)
+    assert s.backend.startswith("dask") and (s.points, s.chunks, s.computed) == (24, 5, 5)
+    local = run_sweep(path, tmp_path / "local.parquet", chunk_points=7, threads=2)
+    a, b = read_results(s.path), read_results(local.path)
+    same_rows(a, b)  # bit for bit, whatever the chunking and the backend
+    same_rows(a, reference(path))
+    assert a.dtypes.equals(b.dtypes)
+
+
+def test_killed_worker_loses_and_duplicates_nothing(tmp_path, cluster, client):
+    # 72 points of ~12 ms, 3 points a task: ~24 tasks of ~40 ms on 2 workers
+    path = write_sweep(tmp_path, settle=80, template=TINY.replace("num = 6", "num = 18"))
+    pids = client.run(os.getpid)
+    killed = []
+
+    def progress(done, total):
+        if done > 0 and not killed:
+            addr, pid = next(iter(pids.items()))
+            os.kill(pid, signal.SIGKILL)
+            killed.append(addr)
+
+    s = run_sweep(path, scheduler=cluster.scheduler_address, chunk_points=3, progress=progress)
+    assert killed and s.computed == s.chunks == 24
+    df = read_results(s.path)
+    assert df["point"].tolist() == list(range(72))  # complete, no duplicate
+    same_rows(df, reference(path))
+    client.wait_for_workers(2, timeout=60)
+    assert set(client.run(os.getpid).values()) != set(pids.values())  # the nanny restarted it
+
+
+def test_interrupted_client_then_resume_on_the_cluster(tmp_path, cluster, client):
+    path = write_sweep(tmp_path, settle=30)
+    out = path.with_suffix(".parquet")
+    with pytest.raises(Interrupt):
+        run_sweep(path, scheduler=cluster.scheduler_address, chunk_points=2,
+                  progress=interrupt_after(6))
+    staging = store.staging_dir(out)
+    done = len(list(staging.glob("part-*.parquet")))
+    assert 3 <= done < 12 and not list(staging.glob(".*.tmp"))
+    s = run_sweep(path, scheduler=cluster.scheduler_address, resume=True)
+    assert s.skipped == done and s.computed == 12 - done
+    same_rows(read_results(out), reference(path))
+
+
+def test_local_scheduler_starts_and_stops_a_cluster(tmp_path):
+    path = write_sweep(tmp_path)
+    s = run_sweep(path, scheduler="local:1", chunk_points=12)
+    assert s.backend == "dask local:1" and s.points == 24
+    same_rows(read_results(s.path), reference(path))
+
+
+def test_scheduler_arguments():
+    assert parse_scheduler("local") == ("local", None)
+    assert parse_scheduler("local:3") == ("local", 3)
+    assert parse_scheduler("tcp://10.0.0.1:8786") == ("address", None)
+    assert parse_scheduler("head-node:8786") == ("address", None)
+    for bad in ("local:0", "nowhere", "local:x"):
+        with pytest.raises(ValidationError) as err:
+            parse_scheduler(bad)
+        assert err.value.key == "scheduler"
+    with pytest.raises(ValidationError, match="cannot connect") as err:
+        connect("tcp://127.0.0.1:9", timeout=1)
+    assert err.value.key == "scheduler"
+
+
+def test_task_threads(monkeypatch):
+    monkeypatch.delenv("DYTEM_THREADS", raising=False)
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    assert task_threads(3, None) == 3
+    assert task_threads(None, None) >= 1  # outside a worker: all cores
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "5")
+    assert task_threads(None, None) == 5
+    monkeypatch.setenv("DYTEM_THREADS", "2")
+    assert task_threads(None, None) == 2
+
+
+def test_cli_local_cluster_equals_local_threads(tmp_path):
+    from typer.testing import CliRunner
+
+    from dytem_fast.cli import app
+
+    path = write_sweep(tmp_path)
+    runner = CliRunner()
+    res = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "threads.parquet"), "--threads", "2"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "dask.parquet"),
+                              "--scheduler", "local:2", "--chunk-points", "5"])
+    assert res.exit_code == 0, res.output
+    assert "24 points" in res.output
+    same_rows(read_results(tmp_path / "dask.parquet"), read_results(tmp_path / "threads.parquet"))
+    res = runner.invoke(app, ["sweep", str(path), "--scheduler", "nowhere"])
+    assert res.exit_code == 2 and "error: scheduler = 'nowhere'" in res.output
+
+
+def test_a_scheduler_without_workers_is_an_error():
+    import logging
+
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=":0",
+                                  silence_logs=logging.ERROR) as empty:
+        with pytest.raises(ValidationError, match="no Dask worker joined") as err:
+            connect(empty.scheduler_address, timeout=1)
+    assert err.value.key == "scheduler" and "dask worker" in str(err.value)
+
+
+def test_ctrl_c_of_a_local_cluster_sweep(tmp_path):
+    """Ctrl-C in a terminal signals the whole process group: the client stops cleanly and
+    the worker processes do not print tracebacks; only complete parts remain."""
+    import subprocess
+    import sys
+    import time
+
+    path = write_sweep(tmp_path, settle=150, template=TINY.replace("num = 6", "num = 24"))
+    staging = store.staging_dir(path.with_suffix(".parquet"))
+    cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--scheduler", "local:2",
+           "--chunk-points", "4"]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while len(list(staging.glob("part-*.parquet"))) < 2 and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    parts = list(staging.glob("part-*.parquet"))
+    assert 2 <= len(parts) < 24 and all(store._part_meta(p) is not None for p in parts)
