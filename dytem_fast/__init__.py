@@ -18,6 +18,7 @@ _LAZY = {
     "simulate": ("dytem_fast.simulation", "simulate"),
     "Response": ("dytem_fast.simulation", "Response"),
     "sweep": ("dytem_fast.sweeper", "sweep"),
+    "continuation_sweep": ("dytem_fast.continuation", "continuation_sweep"),
     "read_results": ("dytem_fast.results", "read_results"),
     "write_results": ("dytem_fast.results", "write_results"),
     "load_system": ("dytem_fast.config", "load_system"),

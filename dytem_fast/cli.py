@@ -103,7 +103,7 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
         plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of mesh and bearing forces (.png, .pdf, .svg)."),
         method: str = typer.Option("ste", help="ste or approximate."),
         model: str = typer.Option("dytem", help="dytem (6 DOF) or dyte (gear pair only)."),
-        start: str = typer.Option("steady", help="steady or transient."),
+        start: str = typer.Option("steady", help="steady, transient or shooting (the periodic steady state by Newton's method, with its Floquet multipliers)."),
         settle_cycles: int = typer.Option(100, help="Mesh cycles before recording."),
         record_cycles: int = typer.Option(20, help="Mesh cycles recorded."),
         points_per_cycle: int = typer.Option(50, help="Output points per mesh cycle."),
@@ -166,6 +166,60 @@ def _progress_bar():
     return bar, update
 
 
+# --- issue 7: sweeps by shooting and continuation (dytem_fast.continuation) ----------
+def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_points,
+                        layout):
+    """`dytem sweep` of a file with ``start = "shooting"`` in [settings]: periodic steady
+    states, continued along speed in ``direction``; one Parquet file with the ``branch``,
+    ``coexisting`` and ``jump`` columns and the jump speeds in its metadata."""
+    from .config import MAX_POINTS_WITHOUT_CONFIRMATION
+    from .continuation import continuation_sweep
+    from .errors import ValidationError
+    from .results import to_table, write_atomic
+
+    for name, value, given in (("--scheduler", scheduler, scheduler is not None),
+                               ("--resume", resume, resume),
+                               ("--chunk-points", chunk_points, chunk_points is not None),
+                               ("--layout", layout, layout not in ("auto", "file"))):
+        if given:
+            raise ValidationError(name, value, 'not supported for sweeps with start = "shooting" '
+                                  "(continuation runs on this machine's threads and writes one file)")
+    if out.suffix != ".parquet":
+        raise ValidationError("output", str(out), "results are written as a .parquet file")
+    if spec.n_points > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
+        typer.echo(f"{spec.path}: {spec.n_points} points (limit without --yes: "
+                   f"{MAX_POINTS_WITHOUT_CONFIRMATION}); rerun with --yes to start.", err=True)
+        raise typer.Exit(2)
+    cont = spec.continuation
+    kwargs = dict(vary=spec.vary, direction=cont["direction"], method=spec.methods,
+                  model=spec.models, middle=cont["middle"], shooting=cont["shooting"],
+                  threads=threads, **spec.settings)
+    bar, update = _progress_bar()
+    t0 = time.perf_counter()
+    if bar is not None:
+        with bar:
+            df = continuation_sweep(spec.systems, spec.rpm, progress=update, **kwargs)
+    else:
+        df = continuation_sweep(spec.systems, spec.rpm, **kwargs)
+    wall = time.perf_counter() - t0
+    jumps = df.attrs["jump_speeds"]
+    meta = {"jump_speeds": jumps, "continuation": cont}
+    write_atomic(to_table(df, spec.text, dict(spec.settings, **cont), extra=meta), out)
+    failed = int((df["status"].astype(str) != "ok").sum())
+    marched = int((~df["converged"]).sum())
+    coexist = int(df.loc[df["branch"] == "up", "coexisting"].sum())
+    typer.echo(f"{spec.title}: {spec.n_points} points, {len(df)} rows (direction "
+               f"{cont['direction']}) in {wall:.1f} s, {failed} failed, {marched} rows without "
+               f"a periodic orbit (time-marched), {coexist} points with coexisting steady "
+               f"states -> {out}")
+    for j in jumps:
+        typer.echo(f"  jump: {j['system']}, {j['branch']} branch ends at {j['rpm']:g} rpm "
+                   f"(df_pinion {j['df_pinion_from']:.4g}) -> {j['to_rpm']:g} rpm "
+                   f"(df_pinion {j['df_pinion_to']:.4g}"
+                   f"{'' if j['to_converged'] else ', no periodic orbit'})")
+# --- end issue 7 -----------------------------------------------------------------------
+
+
 @app.command()
 @_guard
 def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
@@ -185,6 +239,9 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
 
     spec = load_sweep(sweep_file)
     out = output or spec.output
+    if spec.continuation is not None:  # issue 7: start = "shooting" (see _continuation_sweep)
+        return _continuation_sweep(spec, Path(out), threads=threads, yes=yes, scheduler=scheduler,
+                                   resume=resume, chunk_points=chunk_points, layout=layout)
 
     def confirm(est) -> bool:
         if yes:

@@ -17,6 +17,9 @@ Sweep file::
     rpm = { start = 4000, stop = 16000, step = 250 }   # or a list
     [settings]                          # solver settings, as simulate()
     settle_cycles = 100
+    # start = "shooting": periodic steady states (dytem_fast.continuation), with
+    # direction = "up" | "down" | "both" | "none", middle = true, and a
+    # [settings.shooting] table of dytem_fast.shooting.ShootingOptions (tol = 1e-6, ...)
     [[case]]                            # one or more systems
     name = "C"
     system = "ozguven1991-C"            # preset name or system file (relative path)
@@ -46,8 +49,12 @@ MESH_KINDS = ("rectangular", "sinusoid", "file", "geometry")
 SETTINGS_KEYS = ("method", "model", "start", "settle_cycles", "record_cycles", "points_per_cycle",
                  "solver", "rtol", "atol", "substeps", "max_step", "max_steps",
                  "locate_switches", "breakpoints")
+#: [settings] keys of continuation sweeps by shooting (issue 7, dytem_fast.continuation)
+CONTINUATION_KEYS = ("direction", "middle", "shooting")
 #: the grid-size limit above which the CLI asks for --yes
 MAX_POINTS_WITHOUT_CONFIRMATION = 100_000
+#: grids above this are refused (the flattened grid needs ~0.5 kB a point)
+MAX_POINTS = 20_000_000
 
 
 def read_toml(path: str | Path) -> tuple[dict, str]:
@@ -133,11 +140,21 @@ def _mesh_from_mapping(spec, gears, static_load: float, base_dir, where: str):
     if kind == "file":
         if "path" not in spec:
             raise ValidationError(f"{where}mesh.path", None, "missing: the table file to read")
+        if not isinstance(spec["path"], str) or not spec["path"].strip():
+            raise ValidationError(f"{where}mesh.path", spec["path"], "must be the path of a .csv or .parquet table")
         p = Path(spec["path"])
         if base_dir is not None and not p.is_absolute():
             p = base_dir / p
-        table = MeshTable.read(p, contact_ratio=spec.get("contact_ratio"),
-                               interpolation=spec.get("interpolation"))
+        try:
+            table = MeshTable.read(p, contact_ratio=spec.get("contact_ratio"),
+                                   interpolation=spec.get("interpolation"))
+        except ValidationError as exc:
+            if exc.key != "mesh_file":
+                raise
+            raise ValidationError(f"{where}mesh.path", spec["path"], exc.rule) from None
+        except Exception as exc:  # a damaged file: pyarrow, pandas and OS errors
+            raise ValidationError(f"{where}mesh.path", spec["path"],
+                                  f"is not a readable mesh table ({type(exc).__name__}: {exc})") from None
         return table.at_load(static_load) if table.rebuild else _require_load(table, static_load, where)
     if kind == "geometry":
         from .mesh.build import geometry_from_mapping
@@ -147,7 +164,12 @@ def _mesh_from_mapping(spec, gears, static_load: float, base_dir, where: str):
         return geometry_from_mapping(gears).table(static_load)
     kw = {}
     for key, val in spec.items():
-        kw[key] = int(val) if key == "samples" else to_si(val, units[key], f"{where}mesh.{key}")
+        if key == "samples":
+            if isinstance(val, bool) or not isinstance(val, int) or not 8 <= val <= 1_000_000:
+                raise ValidationError(f"{where}mesh.samples", val, "must be a whole number from 8 to 1e6")
+            kw[key] = val
+            continue
+        kw[key] = to_si(val, units[key], f"{where}mesh.{key}")
     for key in ("mean_stiffness", "contact_ratio") if kind == "rectangular" else ("mean_stiffness",):
         if key not in kw:
             raise ValidationError(f"{where}mesh.{key}", None, f"missing (needed for kind = '{kind}')")
@@ -215,6 +237,9 @@ class SweepSpec:
     rpm: np.ndarray
     vary: dict
     settings: dict = field(default_factory=dict)
+    #: issue 7: {"direction", "middle", "shooting"} of a sweep by shooting (settings.start
+    #: = "shooting"), run by dytem_fast.continuation.continuation_sweep; None otherwise
+    continuation: dict | None = None
 
     @property
     def n_points(self) -> int:
@@ -278,7 +303,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
         if key not in known:
             raise ValidationError(key, data[key], f"unknown key; known: {', '.join(sorted(known))}")
     title = str(data.get("title", path.stem))
-    output = Path(data.get("output", f"results/{path.stem}.parquet"))
+    output = data.get("output", f"results/{path.stem}.parquet")
+    if not isinstance(output, str) or not output.endswith(".parquet"):
+        raise ValidationError("output", output, "must be the path of a .parquet results file")
+    output = Path(output)
     if not output.is_absolute():
         output = Path.cwd() / output
     if "rpm" not in data:
@@ -290,9 +318,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if not isinstance(settings, dict):
         raise ValidationError("settings", settings, "must be a table")
     for key in settings:
-        if key not in SETTINGS_KEYS:
+        if key not in SETTINGS_KEYS + CONTINUATION_KEYS:
             raise ValidationError(f"settings.{key}", settings[key],
-                                  f"unknown key; known: {', '.join(SETTINGS_KEYS)}")
+                                  f"unknown key; known: {', '.join(SETTINGS_KEYS + CONTINUATION_KEYS)}")
+        if isinstance(settings[key], bool) and key not in ("locate_switches", "breakpoints", "middle"):
+            raise ValidationError(f"settings.{key}", settings[key], "must be a number or a name, not true/false")
     cases = data.get("case")
     if not isinstance(cases, list) or not cases:
         raise ValidationError("case", cases, "needs at least one [[case]] with a system")
@@ -322,11 +352,17 @@ def load_sweep(path: str | Path) -> SweepSpec:
         systems[name] = system.replace(name=name)
         models[name] = case.get("model", settings.get("model", "dytem"))
         methods[name] = case.get("method", settings.get("method", "ste"))
+        for what, val, allowed in (("model", models[name], ("dytem", "dyte")),
+                                   ("method", methods[name], ("ste", "approximate"))):
+            if not isinstance(val, str) or val not in allowed:
+                raise ValidationError(f"{where}.{what}" if what in case else f"settings.{what}", val,
+                                      f"must be one of {', '.join(allowed)}")
     vary = {}
     raw_vary = data.get("vary", {})
     if not isinstance(raw_vary, dict):
         raise ValidationError("vary", raw_vary, "must be a table parameter = values")
     for key, spec in raw_vary.items():
+        _check_grid_size(len(systems) * rpm.size * math.prod(len(v) for v in vary.values()))
         names = key.split("+")
         for name in names:
             if name not in OVERRIDES:
@@ -342,25 +378,68 @@ def load_sweep(path: str | Path) -> SweepSpec:
                 raise ValidationError(f"vary.{key}", row, f"each entry must list {len(names)} values, one per parameter")
             rows.append(tuple(to_si(v, OVERRIDES[n][0], f"vary.{key}") for n, v in zip(names, row)))
         vary[key] = rows
-    run_settings = {k: v for k, v in settings.items() if k not in ("model", "method")}
-    spec = SweepSpec(path, text, title, output, systems, models, methods, rpm, vary, run_settings)
-    # validate the settings and every grid variant now, before any work
+    _check_grid_size(len(systems) * rpm.size * math.prod(len(v) for v in vary.values()))
+    continuation = _continuation_settings(settings)  # issue 7; None: a time-marching sweep
+    run_settings = {k: v for k, v in settings.items()
+                    if k not in ("model", "method") + CONTINUATION_KEYS}
+    if continuation is not None:
+        run_settings["start"] = "shooting"
+    spec = SweepSpec(path, text, title, output, systems, models, methods, rpm, vary, run_settings,
+                     continuation)
+    # validate the settings and the varied values now (each value once, not every grid
+    # variant: build_grid checks every point before any work, and 10^6-point grids load fast)
     from .kernel.pack import Settings
 
     Settings(**run_settings)
     for name, sys_ in systems.items():
-        for combo in _combos(vary):
-            sys_.replace(**combo) if combo else sys_
+        for key, vals in vary.items():
+            names = key.split("+")
+            for val in _some_values(vals):
+                sys_.replace(**dict(zip(names, val if len(names) > 1 else (val,))))
     return spec
 
 
-def _combos(vary: dict):
-    import itertools
+def _check_grid_size(n: int) -> None:
+    if n > MAX_POINTS:
+        raise ValidationError("grid", n, f"points (cases x rpm x vary): more than {MAX_POINTS:.0e} in "
+                                         "one sweep file; split it (e.g. one file per case)")
 
-    keys = list(vary)
-    for vals in itertools.product(*(vary[k] for k in keys)):
-        combo = {}
-        for key, val in zip(keys, vals):
-            names = key.split("+")
-            combo.update(zip(names, val if len(names) > 1 else (val,)))
-        yield combo
+
+def _some_values(vals: list) -> list:
+    """The values of a varied key that load_sweep checks: all up to 100, else the first
+    and last 50 and the extremes (the rules are bounds, so the extremes decide)."""
+    if len(vals) <= 100:
+        return vals
+    out = list(vals[:50]) + list(vals[-50:])
+    if not isinstance(vals[0], tuple):
+        out += [min(vals), max(vals)]
+    return out
+
+
+def _continuation_settings(settings: dict) -> dict | None:
+    """The continuation part of a sweep file's [settings] (issue 7), validated: None for a
+    time-marching sweep; else {"direction", "middle", "shooting"} (``start = "shooting"``
+    without a direction: every speed shot on its own, direction "none")."""
+    from .continuation import DIRECTIONS
+    from .shooting import ShootingOptions
+
+    given = [k for k in CONTINUATION_KEYS if k in settings]
+    start = settings.get("start")
+    if start != "shooting":
+        if given and start is not None:
+            raise ValidationError(f"settings.{given[0]}", settings[given[0]],
+                                  f'needs start = "shooting" (start is {start!r})')
+        if not given:
+            return None
+    direction = settings.get("direction", "none")
+    if direction not in DIRECTIONS:
+        raise ValidationError("settings.direction", direction, f"must be one of {', '.join(DIRECTIONS)}")
+    middle = settings.get("middle", True)
+    if not isinstance(middle, bool):
+        raise ValidationError("settings.middle", middle, "must be true or false")
+    shooting = settings.get("shooting", {})
+    try:
+        ShootingOptions.from_any(shooting)
+    except ValidationError as exc:
+        raise ValidationError(f"settings.{exc.key}", exc.value, exc.rule) from None
+    return {"direction": direction, "middle": middle, "shooting": dict(shooting)}

@@ -89,6 +89,94 @@ def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "
     return axes
 
 
+# --- issue 7: continuation sweeps (branch, stable, jump columns) -----------------------
+BRANCH_COLOURS = {"up": "C0", "down": "C3", "middle": "0.45", "none": "C2"}
+
+
+def _segments(sub: pd.DataFrame, speeds: np.ndarray) -> list[pd.DataFrame]:
+    """Runs of rows of one branch (sorted by rpm) to draw as one line: consecutive grid
+    speeds, the same stability (stable, unstable, no orbit), and no jump in between."""
+    pos = np.searchsorted(speeds, sub["rpm"].to_numpy())
+    stable = sub["stable"].fillna(False).to_numpy(bool)
+    stab = np.where(sub["converged"].to_numpy(bool), stable.astype(int), -1)
+    jump = sub["jump"].to_numpy()
+    down = (sub["branch"].astype(str) == "down").to_numpy()
+    cuts = [0]
+    for k in range(1, len(sub)):
+        # a jump row is the last of its branch in the sweep direction: up -> the next
+        # speed, down -> the previous speed is the landing point
+        jumped = (jump[k - 1] and not down[k - 1]) or (jump[k] and down[k])
+        if pos[k] != pos[k - 1] + 1 or stab[k] != stab[k - 1] or jumped:
+            cuts.append(k)
+    cuts.append(len(sub))
+    return [sub.iloc[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
+
+
+def plot_branches(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear"),
+                  title: str | None = None):
+    """Dynamic factor against pinion speed for a continuation sweep
+    (:func:`dytem_fast.continuation.continuation_sweep`): every branch (up, down, the
+    middle orbit), stable orbits solid, unstable ones dashed, rows without a periodic
+    orbit (time-marched) as crosses, and each jump as a dotted arrow from the last speed
+    of its branch to where the sweep lands, with the jump speed marked on the axis.
+    Colours: one per branch for one curve, else one per system / varied value."""
+    plt = _plt()
+    units = df.attrs.get("units", {})
+    if axes is None:
+        fig, axes = plt.subplots(1, len(metrics), figsize=(6.5 * len(metrics), 4.6),
+                                 sharey=True, squeeze=False)
+        axes = axes[0]
+    names = {"df_pinion": "dynamic factor, pinion (stress based)",
+             "df_gear": "dynamic factor, gear (stress based)",
+             "df_force": "dynamic factor (force based)"}
+    ok = df[df["status"].astype(str) == "ok"] if "status" in df else df
+    groups = _groups(ok, units)
+    for ax, metric in zip(axes, metrics):
+        for g, (label, sub) in enumerate(groups):
+            speeds = np.unique(sub["rpm"].to_numpy())
+            prefix = f"{label}: " if len(groups) > 1 and label else ""
+            seen = set()
+            for br in [b for b in BRANCH_COLOURS if b in set(sub["branch"].astype(str))]:
+                rows = sub[sub["branch"].astype(str) == br].sort_values("rpm")
+                colour = BRANCH_COLOURS[br] if len(groups) == 1 else f"C{g % 10}"
+                for seg in _segments(rows, speeds):
+                    conv = bool(seg["converged"].iloc[0])
+                    stable = conv and bool(seg["stable"].iloc[0])
+                    kind = "stable" if stable else ("unstable" if conv else "no periodic orbit")
+                    lab = f"{prefix}{br}, {kind}" if (br, kind) not in seen else None
+                    seen.add((br, kind))
+                    if not conv:
+                        ax.plot(seg["rpm"], seg[metric], "x", ms=4, color=colour, label=lab)
+                    else:
+                        # up drawn wide under down: where the two agree both show
+                        ax.plot(seg["rpm"], seg[metric], "-" if stable else "--",
+                                lw={"up": 2.6, "middle": 1.1}.get(br, 1.4), color=colour,
+                                label=lab, marker="." if len(seg) == 1 else None,
+                                zorder={"up": 2, "down": 3}.get(br, 2.5))
+                # the jumps of this branch: arrow to the landing point, speed on the axis
+                for i in np.flatnonzero(rows["jump"].to_numpy()):
+                    j = i - 1 if br == "down" else i + 1
+                    if not 0 <= j < len(rows):
+                        continue
+                    x0, y0 = rows["rpm"].iloc[i], rows[metric].iloc[i]
+                    x1, y1 = rows["rpm"].iloc[j], rows[metric].iloc[j]
+                    ax.annotate("", (x1, y1), (x0, y0), arrowprops=dict(
+                        arrowstyle="->", ls=":", color=colour, lw=1.2))
+                    ax.axvline(x0, color=colour, ls=":", lw=0.8, alpha=0.7)
+                    ax.text(x0, 0.01, f" {br} jump\n {x0:.0f} rpm", color=colour, fontsize=7,
+                            transform=ax.get_xaxis_transform(), va="bottom",
+                            ha="left" if br == "up" else "right")
+        ax.set_xlabel("pinion speed (rev/min)")
+        ax.set_ylabel(names.get(metric, metric) + " (-)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        axes[0].figure.suptitle(title)
+    axes[0].figure.tight_layout()
+    return axes
+# --- end issue 7 ------------------------------------------------------------------------
+
+
 def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pinion",
                  log: bool | None = None):
     """Heat map of ``metric`` over pinion speed x ``param`` (a 2-D sweep of one system)."""
@@ -112,9 +200,15 @@ def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pin
 
 def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None):
     """The natural figure of a result table: heat maps (pinion, gear) for a 2-D sweep of
-    one system over speed x one parameter with more than 6 values, else curves. Saves
+    one system over speed x one parameter with more than 6 values, both branches of a
+    continuation sweep (a ``branch`` column: :func:`plot_branches`), else curves. Saves
     to ``path`` when given; returns the Figure."""
     plt = _plt()
+    if "branch" in df.columns:  # a continuation sweep (issue 7)
+        axes = plot_branches(df, title=title)
+        if path is not None:
+            axes[0].figure.savefig(path, dpi=130)
+        return axes[0].figure
     varied = varied_columns(df)
     two_d = (len(varied) == 1 and df["system"].nunique() == 1 and df[varied[0]].nunique() > 6)
     if two_d:

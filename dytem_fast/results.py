@@ -117,4 +117,6 @@ def read_results(path: str | Path) -> pd.DataFrame:
     df.attrs["sweep"] = meta.get("sweep")
     df.attrs["settings"] = meta.get("settings", {})
     df.attrs["version"] = meta.get("version")
+    if "jump_speeds" in meta:  # continuation sweeps (dytem_fast.continuation)
+        df.attrs["jump_speeds"] = meta["jump_speeds"]
     return df

@@ -48,6 +48,8 @@ class Response:
     metrics: dict
     history: pd.DataFrame | None = None
     units: dict = field(default_factory=lambda: dict(METRIC_UNITS))
+    #: start="shooting": the periodic orbit (dytem_fast.shooting.Orbit) or None
+    orbit: object | None = None
 
     @property
     def ok(self) -> bool:
@@ -65,14 +67,24 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
              points_per_cycle: int = 50, solver: str = "adaptive", rtol: float = 1e-6,
              atol: float = 1e-12, substeps: int = 8, max_step: float = 0.25,
              max_steps: int | None = None, locate_switches: bool = True,
-             breakpoints: bool = True, history: bool = True) -> Response:
+             breakpoints: bool = True, history: bool = True,
+             shooting: dict | None = None) -> Response:
     """Simulate the gear system at pinion speed ``rpm`` (rev/min).
 
     method: ``"ste"`` (time-varying k_m and c_m, MODEL.md eq. 14) or ``"approximate"``
       (constant k = 1/mean(1/k_m), eq. 22-24).
     model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10).
-    start: ``"steady"`` (static deflections, zero velocities) or ``"transient"`` (all zero,
-      torques applied as steps at t = 0).
+    start: ``"steady"`` (static deflections, zero velocities), ``"transient"`` (all zero,
+      torques applied as steps at t = 0) or ``"shooting"`` (the periodic steady state by
+      Newton's method on the period map, its Floquet multipliers, and a time-marching
+      fallback: :mod:`dytem_fast.shooting`; ``settle_cycles`` are then used only by the
+      fallback, the history covers ``record_cycles`` from the orbit (without a history,
+      the metrics come from one orbit period: the response repeats), and the metrics add
+      ``converged``, ``newton_iterations``, ``shooting_residual``, ``floquet_max``,
+      ``stable``, ``orbit_cycles``; ``Response.orbit`` holds the orbit).
+    shooting: options of the shooting solver (:class:`dytem_fast.shooting.ShootingOptions`:
+      tol, max_iterations, fd_step, trust_radius, floquet_refresh, subharmonic, fallback,
+      record_window).
     settle_cycles, record_cycles: mesh cycles run before recording, and recorded.
     points_per_cycle: output points per mesh cycle (the paper's 50 "contact points").
     solver: ``"adaptive"`` (error control with rtol/atol, dense output at the output
@@ -89,6 +101,10 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
                         solver=solver, rtol=rtol, atol=atol, substeps=substeps,
                         max_step=max_step, max_steps=max_steps,
                         locate_switches=locate_switches, breakpoints=breakpoints)
+    if settings.start == "shooting":  # --- issue 7: periodic steady state by shooting
+        from .shooting import simulate_shooting
+
+        return simulate_shooting(system, rpm, settings, history=history, options=shooting)
     rpm = check_rpm(rpm)
     p = params_vector(system, rpm, settings)
     y0 = initial_state(system, settings)

@@ -220,6 +220,9 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
     """Run the grid's points (all, or ``points``); returns (reductions, status) for all
     rows (rows not run hold NaN reductions and status -1)."""
     s = grid.settings
+    if s.start == "shooting":  # the time-marching kernel would silently march instead
+        raise ValidationError("start", s.start, "a shooting sweep runs by "
+                              "dytem_fast.continuation.continuation_sweep, not run_grid")
     threads = default_threads() if threads is None else int(threads)
     if threads < 1:
         raise ValidationError("threads", threads, "must be >= 1")
@@ -300,7 +303,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
           solver: str = "adaptive", rtol: float = 1e-6, atol: float = 1e-12, substeps: int = 8,
           max_step: float = 0.25, max_steps: int | None = None, locate_switches: bool = True,
           breakpoints: bool = True, threads: int | None = None, block_size: int | None = None,
-          progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+          progress: Callable[[int, int], None] | None = None, direction: str | None = None,
+          middle: bool = True, shooting: dict | None = None) -> pd.DataFrame:
     """Run a grid of operating points in parallel and return one row per point.
 
     systems: a :class:`GearSystem` or a mapping name -> system.
@@ -313,12 +317,26 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
       (``model={"A-DYTE": "dyte"}``); other settings as :func:`dytem_fast.simulate`.
     threads: worker threads (default: all cores available to the process).
     progress: callable ``(points_done, points_total)`` called as blocks finish.
+    start="shooting" or a ``direction`` ("up", "down", "both", "none"): periodic steady
+      states by shooting, continued along speed, with ``middle`` and the ``shooting``
+      options: :func:`dytem_fast.continuation.continuation_sweep` (its columns and rows).
 
     Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
     ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), ``status`` and
     ``message``. ``DataFrame.attrs["units"]`` maps every column to its unit. A failing
     point gets its status and message and NaN metrics; the other rows are unaffected.
     """
+    if start == "shooting" or direction is not None:  # --- issue 7: shooting, continuation
+        from .continuation import continuation_sweep
+
+        return continuation_sweep(
+            systems, rpm, vary=vary, direction="none" if direction is None else direction,
+            method=method, model=model, middle=middle, shooting=shooting, threads=threads,
+            progress=progress, start="shooting" if start == "steady" else start,
+            settle_cycles=settle_cycles, record_cycles=record_cycles,
+            points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
+            substeps=substeps, max_step=max_step, max_steps=max_steps,
+            locate_switches=locate_switches, breakpoints=breakpoints)
     settings = Settings(method="ste", model="dytem", start=start, settle_cycles=settle_cycles,
                         record_cycles=record_cycles, points_per_cycle=points_per_cycle,
                         solver=solver, rtol=rtol, atol=atol, substeps=substeps,

@@ -265,7 +265,7 @@ def test_unknown_replace_key(presets):
     ("solver", "foo"), ("method", "exact"), ("model", "dytem6"), ("start", "cold"),
     ("rtol", -1.0), ("rtol", 0.0), ("rtol", 1e-16), ("atol", float("nan")),
     ("max_step", 0.0), ("substeps", 0), ("substeps", 2.5), ("settle_cycles", -1),
-    ("record_cycles", 0), ("points_per_cycle", 1), ("max_steps", 0),
+    ("record_cycles", 0), ("points_per_cycle", 1), ("max_steps", 0), ("max_steps", True),
     ("locate_switches", "yes"), ("breakpoints", 1),
 ])
 def test_bad_settings_are_refused(presets, key, value):

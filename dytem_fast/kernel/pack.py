@@ -126,7 +126,8 @@ class Settings:
                 raise ValidationError(key, val, "must be a finite number > 0")
         if self.rtol < 1e-13:
             raise ValidationError("rtol", self.rtol, "must be >= 1e-13 (double precision)")
-        if self.max_steps is not None and (not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1):
+        if self.max_steps is not None and (isinstance(self.max_steps, bool) or not isinstance(
+                self.max_steps, (int, np.integer)) or self.max_steps < 1):
             raise ValidationError("max_steps", self.max_steps, "must be a whole number >= 1")
         for key in ("locate_switches", "breakpoints"):
             if not isinstance(getattr(self, key), (bool, np.bool_)):

@@ -1,0 +1,394 @@
+"""Sweeps by shooting with continuation in speed: both branches of the jump, their
+stability, and the jump speeds.
+
+Each *line* of the grid (one system and one combination of the varied parameters) is
+swept along speed; the grid is built and reported exactly as :func:`dytem_fast.sweep`
+does (:func:`dytem_fast.sweeper.build_grid`, :func:`dytem_fast.sweeper.results_frame`),
+every point is solved by :func:`dytem_fast.shooting.solve`.
+
+direction:
+
+* ``"up"`` / ``"down"``: a quasi-static sweep, as on a test rig run up or down in speed.
+  Each speed starts Newton from the secant extrapolation of the two previous orbits on
+  the branch (then from the previous orbit itself), with the previous orbit's monodromy
+  as the first Jacobian. The new orbit continues the branch when it converges, is
+  stable (``floquet_max < 1``) and lies within the continuation distance of the
+  prediction (``JUMP_TOLERANCE``, in the energy units of the reduced coordinates, or
+  twice the previous step). Otherwise the branch has ended (a fold: the jump; or a loss
+  of stability, e.g. a complex pair of multipliers leaving the unit circle): the system
+  is time-marched at the new speed from the last orbit of the branch for
+  ``settle_cycles`` -- what the rig does -- and Newton polishes the state it reaches
+  (period T, then 2T). The last row of the branch is flagged ``jump`` and
+  ``attrs["jump_speeds"]`` lists the end. Where the march reaches no periodic orbit
+  (amplitude modulation), the row is the marched response (``converged`` False) and
+  the next speed marches on from its end state.
+* ``"both"``: the up and the down sweep; one row per speed and branch (``branch`` =
+  ``"up"``/``"down"``), ``coexisting`` where the two steady states differ. With
+  ``middle=True`` the orbit between them is sought at every coexisting speed by Newton
+  (no fallback) from the middle orbit of the previous speed, then from the mean of the
+  two, and, where found, added as a row with ``branch = "middle"``; its multipliers
+  decide ``stable`` (for the saddle orbit between the two branches of a fold, a real
+  multiplier > 1).
+* ``"none"``: every speed independently from the static state (no continuation).
+
+Cost: a continued point takes about n + 3 runs of one period (n = 10 reduced
+coordinates for DYTEM, 2 for DYTE: the Jacobian at the orbit for its Floquet
+multipliers, and one or two Newton steps); the one-period run that closes Newton is
+the recording (:mod:`dytem_fast.shooting`, "Recording"). A time-marched point costs
+``settle_cycles + record_cycles`` periods.
+
+Parallelism: the lines and the directions are independent tasks on a pool of Python
+threads calling the nogil kernel (as :func:`dytem_fast.sweeper.run_grid`); a task is
+sequential along speed, and the n runs of each finite-difference Jacobian go to a
+shared pool, so that a sweep of fewer lines than cores (or whose last line runs alone)
+still uses every core. Each task writes only its own result slots and every solve is a
+deterministic function of its inputs, so the table does not depend on the thread count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from .errors import ValidationError
+from .kernel import dopri5 as K
+from .kernel.pack import Settings
+from .shooting import Outcome, ShootingOptions, reduction, solve, table_period_cycles
+from .sweeper import build_grid, default_threads, results_frame, column_units
+
+DIRECTIONS = ("up", "down", "both", "none")
+#: distance from the predicted orbit (energy units of the reduced coordinates, i.e. the
+#: deviation's energy relative to the static mesh strain energy, square-rooted) beyond
+#: which a converged orbit is taken as another branch, not the continuation.
+JUMP_TOLERANCE = 0.05
+#: two orbits at one speed are different steady states when their reduced coordinates
+#: differ by more than this (energy units), or (where one was not found by shooting)
+#: their max or min mesh force differ by more than this fraction of W0.
+COEXIST_TOLERANCE = 1e-2
+BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
+
+
+def _table(grid, i: int):
+    """The pack.table_arrays tuple of grid row i, sliced from the concatenated tables."""
+    (km_all, xs_all, tab_off, tab_n, periods, interps, bp_all, bp_off, bp_n, eng_all,
+     eng_off, eng_n, eps_all) = grid.tables
+    tb = int(grid.table_id[i])
+    o, nt = tab_off[tb], tab_n[tb]
+    bo, eo, ne = bp_off[tb], eng_off[tb], eng_n[tb]
+    return (km_all[o:o + nt], xs_all[o:o + nt], float(periods[tb]), int(interps[tb]),
+            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
+            eng_all[2, eo:eo + ne], float(eps_all[tb]))
+
+
+@dataclasses.dataclass
+class _Row:
+    index: int  # grid row
+    branch: str
+    out: Outcome
+    jump: bool = False
+    u: np.ndarray | None = None
+
+
+def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: ShootingOptions,
+            stop: threading.Event | None, tick, pool=None) -> tuple[list[_Row], list[dict]]:
+    """Sweep grid rows ``rows`` (already in sweep order) as one branch."""
+    out_rows: list[_Row] = []
+    jumps: list[dict] = []
+    hist_u: list[np.ndarray] = []  # reduced coordinates of the orbits of the current branch
+    hist_r: list[float] = []
+    for i in rows:
+        if stop is not None and stop.is_set():
+            break
+        p = grid.params[i]
+        base = grid.y0s[i]
+        table = _table(grid, i)
+        ncyc = table_period_cycles(table[2])
+        red = reduction(p, base)
+        rpm = float(grid.labels["rpm"].iloc[i])
+        if branch == "none" or not out_rows:
+            res = solve(p, table, settings, base, opts, guesses=[base], march_from=base,
+                        accept=lambda r, mmax: mmax < 1.0, pool=pool)
+            row = _Row(int(i), branch, res, False, red.coords(res.end_state))
+        else:
+            prev = out_rows[-1]
+            guesses_u = []
+            if len(hist_u) >= 2:
+                f = (rpm - hist_r[-1]) / (hist_r[-1] - hist_r[-2])
+                guesses_u.append(hist_u[-1] + f * (hist_u[-1] - hist_u[-2]))
+            if hist_u:
+                guesses_u.append(hist_u[-1])
+            pred = guesses_u[0] if guesses_u else prev.u
+            if len(hist_u) >= 2:
+                step = float(np.linalg.norm(hist_u[-1] - hist_u[-2])) * abs(f)
+                tol = max(JUMP_TOLERANCE, 2.0 * step)
+            else:
+                tol = math.inf  # one orbit on the branch: nothing to judge continuity by
+
+            def accept(r, mmax, pred=pred, tol=tol):
+                return mmax < 1.0 and float(np.linalg.norm(r.u - pred)) <= tol
+
+            guesses = [red.state(g) for g in guesses_u] or [prev.out.end_state]
+            orbit = prev.out.orbit
+            jac0 = orbit.monodromy if orbit is not None and orbit.cycles == ncyc else None
+            res = solve(p, table, settings, base, opts, guesses=guesses,
+                        march_from=prev.out.end_state, jac0=jac0, accept=accept, pool=pool)
+            u_new = red.coords(res.end_state)
+            # a branch of orbits ends where continuation had to fall back to marching and
+            # did not come back to the predicted orbit
+            ended = bool(res.marched and hist_u and not (
+                res.converged and res.stable and float(np.linalg.norm(u_new - pred)) <= tol))
+            row = _Row(int(i), branch, res, False, u_new)
+            if ended:
+                prev.jump = True
+                jumps.append({"row": prev.index, "to_row": int(i), "branch": branch,
+                              "rpm": float(grid.labels["rpm"].iloc[prev.index]), "to_rpm": rpm})
+                hist_u, hist_r = [], []
+        out_rows.append(row)
+        if row.out.converged and row.out.stable:
+            hist_u.append(row.u)
+            hist_r.append(rpm)
+            hist_u, hist_r = hist_u[-2:], hist_r[-2:]
+        else:
+            hist_u, hist_r = [], []
+        tick()
+    return out_rows, jumps
+
+
+def _distinct(a: _Row, b: _Row, w0: float) -> bool:
+    oa, ob = a.out, b.out
+    if oa.converged and ob.converged and a.u is not None and b.u is not None:
+        return float(np.linalg.norm(a.u - b.u)) > COEXIST_TOLERANCE
+    ra, rb = oa.red, ob.red
+    d = max(abs(ra[K.R_MAX_W] - rb[K.R_MAX_W]), abs(ra[K.R_MIN_W] - rb[K.R_MIN_W]))
+    return bool(np.isfinite(d) and d > COEXIST_TOLERANCE * w0)
+
+
+def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
+            opts: ShootingOptions, pool=None) -> list[_Row]:
+    """Orbits between the coexisting up and down orbits (rows idx, by speed): Newton (no
+    fallback) from the middle orbit of the neighbouring speed, else from the mean of the
+    two stable orbits; an orbit equal to one of them is refused. Two passes, up then
+    down in speed, so that the branch is followed from wherever it was first found."""
+    mid_opts = dataclasses.replace(opts, fallback=False, subharmonic=False)
+    found: dict[int, _Row] = {}
+    tried: set[tuple[int, int | None]] = set()
+
+    def seek(i, neighbour):
+        up, dn = ups[i], downs[i]
+        key = (i, None if neighbour is None else neighbour.index)
+        if i in found or key in tried or not (up.out.converged and dn.out.converged):
+            return
+        tried.add(key)
+        p, base, table = grid.params[i], grid.y0s[i], _table(grid, i)
+        red = reduction(p, base)
+        guesses = [red.state(0.5 * (up.u + dn.u))]
+        jac0 = None
+        if neighbour is not None:
+            guesses.insert(0, neighbour.out.end_state)
+            jac0 = neighbour.out.orbit.monodromy
+
+        def accept(r, mmax):
+            return (float(np.linalg.norm(r.u - up.u)) > COEXIST_TOLERANCE
+                    and float(np.linalg.norm(r.u - dn.u)) > COEXIST_TOLERANCE)
+
+        res = solve(p, table, settings, base, mid_opts, guesses=guesses, jac0=jac0,
+                    accept=accept, pool=pool)
+        if res.converged:
+            found[i] = _Row(int(i), "middle", res, False, red.coords(res.end_state))
+
+    for order in (idx, idx[::-1]):
+        prev = None
+        for i in order:
+            seek(i, prev)
+            prev = found.get(i)
+    return [found[i] for i in idx if i in found]
+
+
+def _parallel(fn, items: list, threads: int) -> list:
+    """[fn(item, fd_pool) for item in items] on ``threads`` threads. Items (branches) run
+    concurrently, and the finite-difference runs of their Jacobians go to a shared pool
+    of ``threads`` threads, so the cores do not idle when fewer branches than threads are
+    left (the costliest line of a sweep would otherwise set its wall time). Every result
+    is a deterministic function of its item: the thread count changes no number."""
+    if not items:
+        return []
+    fd_pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
+    try:
+        if threads == 1 or len(items) == 1:
+            return [fn(item, fd_pool) for item in items]
+        with ThreadPoolExecutor(max_workers=min(threads, len(items))) as pool:
+            return list(pool.map(lambda item: fn(item, fd_pool), items))
+    finally:
+        if fd_pool is not None:
+            fd_pool.shutdown()
+
+
+def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", method="ste",
+                       model="dytem", middle: bool = True, shooting: dict | None = None,
+                       threads: int | None = None,
+                       progress: Callable[[int, int], None] | None = None,
+                       stop: threading.Event | None = None, **settings) -> pd.DataFrame:
+    """Sweep ``systems`` x ``vary`` x ``rpm`` by shooting, continuing along speed.
+
+    systems, rpm, vary, method, model: as :func:`dytem_fast.sweep` (rpm in rev/min, any
+    order: each line is swept in increasing speed for ``"up"``, decreasing for
+    ``"down"``). direction: ``"up"``, ``"down"``, ``"both"`` or ``"none"`` (module
+    docstring). middle: with ``"both"``, also seek the unstable middle orbit where the
+    branches coexist. shooting: :class:`dytem_fast.shooting.ShootingOptions` as a
+    mapping. threads: worker threads (default all cores). settings: the run settings of
+    :func:`dytem_fast.simulate` (``record_cycles``: the recording window from each
+    orbit; ``settle_cycles``: the fallback time march; ``start`` must be "shooting" if
+    given).
+
+    Returns the columns of :func:`dytem_fast.sweep` plus ``branch`` (up, down, middle,
+    none), ``converged``, ``newton_iterations``, ``shooting_residual``, ``floquet_max``,
+    ``stable`` (nullable boolean: NA where no orbit was found), ``orbit_cycles``,
+    ``coexisting`` and ``jump`` (this row is the last of its branch before a jump).
+    Rows are in grid order, branches up, down, middle at each point. ``steps``,
+    ``rejected_steps``, ``rhs_evals`` and ``located_switches`` count every kernel run of
+    the point (Newton, Jacobians, fallback and recording). ``attrs["orbit_states"]``
+    (rows x 12, SI; not written to files) holds each row's z(0) on its orbit (the end
+    state of the march where none was found). ``attrs["jump_speeds"]`` is a list of dicts ``{"system", <varied parameters>, "branch", "rpm", "to_rpm",
+    "df_pinion_from", "df_pinion_to", "to_converged"}``: the branch of periodic orbits
+    ended at ``rpm`` (its last speed) and the next speed ``to_rpm`` landed on another
+    solution (a jump at a fold), or on no periodic orbit at all (``to_converged`` False:
+    e.g. a torus born where a complex pair of multipliers leaves the unit circle). ``attrs["units"]`` maps
+    every column to its unit.
+    """
+    if direction not in DIRECTIONS:
+        raise ValidationError("direction", direction, f"must be one of {', '.join(DIRECTIONS)}")
+    start = settings.pop("start", "shooting")
+    if start != "shooting":
+        raise ValidationError("start", start, "continuation sweeps use start = \"shooting\"")
+    if not isinstance(middle, (bool, np.bool_)):
+        raise ValidationError("middle", middle, "must be true or false")
+    opts = ShootingOptions.from_any(shooting)
+    unknown = set(settings) - set(Settings.__dataclass_fields__)
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ValidationError(key, settings[key], "unknown setting")
+    run_set = Settings(start="shooting", **settings)
+    grid = build_grid(systems, rpm, vary=vary, settings=run_set, method=method, model=model)
+    threads = default_threads() if threads is None else int(threads)
+    if threads < 1:
+        raise ValidationError("threads", threads, "must be >= 1")
+
+    n_rpm = int(np.atleast_1d(np.asarray(rpm, dtype=float)).size)
+    n_lines = grid.size // n_rpm
+    speeds = grid.labels["rpm"].to_numpy()
+    dirs = {"both": ["up", "down"]}.get(direction, [direction])
+    tasks = []
+    for line in range(n_lines):
+        rows = np.arange(line * n_rpm, (line + 1) * n_rpm)
+        asc = rows[np.argsort(speeds[rows], kind="stable")]
+        for d in dirs:
+            tasks.append((d, asc[::-1] if d == "down" else asc))
+    # costliest first (the kernel's cost model), so no core idles at the end
+    cost = grid.cost()
+    order = sorted(range(len(tasks)), key=lambda t: -float(cost[tasks[t][1]].sum()))
+    total = grid.size * len(dirs)
+    done = [0]
+    lock = threading.Lock()
+
+    def tick():
+        with lock:
+            done[0] += 1
+            if progress:
+                progress(done[0], total)
+
+    def work(t, pool):
+        d, rows = tasks[t]
+        return _branch(grid, rows, d, run_set, opts, stop, tick, pool)
+
+    if progress:
+        progress(0, total)
+    results = dict(zip(order, _parallel(work, order, threads)))
+    results = [results[t] for t in range(len(tasks))]
+
+    rows: list[_Row] = []
+    jumps_raw: list[dict] = []
+    for res in results:
+        rows.extend(res[0])
+        jumps_raw.extend(res[1])
+    coexist = np.zeros(grid.size, bool)
+    middles: list[_Row] = []
+    if direction == "both":
+        ups = {r.index: r for r in rows if r.branch == "up"}
+        downs = {r.index: r for r in rows if r.branch == "down"}
+        for i in ups.keys() & downs.keys():
+            coexist[i] = _distinct(ups[i], downs[i], float(grid.w0[i]))
+        if middle:
+            per_line: dict[int, list[int]] = {}
+            for i in np.flatnonzero(coexist):
+                per_line.setdefault(int(i) // n_rpm, []).append(int(i))
+            mtasks = [sorted(v, key=lambda i: speeds[i]) for _, v in sorted(per_line.items())]
+
+            def mwork(idx, pool):
+                return _middle(grid, ups, downs, idx, run_set, opts, pool)
+
+            found = _parallel(mwork, mtasks, threads)
+            for f in found:
+                middles.extend(f)
+    rows.extend(middles)
+    rows.sort(key=lambda r: (r.index, BRANCH_ORDER[r.branch]))
+    return _frame(grid, rows, coexist, jumps_raw)
+
+
+def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -> pd.DataFrame:
+    idx = np.array([r.index for r in rows], dtype=np.int64)
+    expanded = dataclasses.replace(grid, labels=grid.labels.iloc[idx].reset_index(drop=True),
+                                   params=grid.params[idx], y0s=grid.y0s[idx],
+                                   table_id=grid.table_id[idx], w0=grid.w0[idx],
+                                   static=grid.static[idx], omega_max=grid.omega_max[idx])
+    red = np.array([r.out.red for r in rows]).reshape(len(rows), K.N_RED)
+    status = np.array([r.out.status for r in rows], dtype=np.int64)
+    df = results_frame(expanded, red, status)
+    conv = np.array([r.out.converged for r in rows], bool)
+    df["settled"] = df["settled"].to_numpy() | conv
+    df.insert(df.columns.get_loc("rpm"), "branch",
+              pd.Categorical([r.branch for r in rows], categories=list(BRANCH_ORDER)))
+    df["converged"] = conv
+    df["newton_iterations"] = np.array([r.out.iterations for r in rows], dtype=np.int64)
+    df["shooting_residual"] = np.array([r.out.residual for r in rows], float)
+    df["floquet_max"] = np.array([r.out.floquet_max for r in rows], float)
+    df["stable"] = pd.array([r.out.stable for r in rows], dtype="boolean")
+    df["orbit_cycles"] = np.array([r.out.cycles for r in rows], dtype=np.int64)
+    df["coexisting"] = coexist[idx]
+    df["jump"] = np.array([r.jump for r in rows], bool)
+    old = df["message"].astype(str).tolist()  # the kernel status message (empty: ok)
+    df["message"] = pd.array(["; ".join(x for x in (r.out.message, o) if x)
+                              for r, o in zip(rows, old)], dtype="string")
+    df.attrs["units"] = column_units(df)
+    # z(0) of every row's orbit (or the end state of its time march), SI, in memory only:
+    # a start for further runs (e.g. a time march from one branch)
+    df.attrs["orbit_states"] = np.array([r.out.end_state for r in rows]).reshape(len(rows), 12)
+    # jump speeds, labelled like the rows
+    by_key = {(r.index, r.branch): r for r in rows}
+    label_cols = [c for c in grid.labels.columns if c not in ("model", "method", "rpm",
+                                                              "mesh_frequency")]
+    jumps = []
+    w0s = grid.w0
+    from .kernel.pack import metrics_from_reductions
+
+    def df_of(i, b):
+        r = by_key[(i, b)]
+        m = metrics_from_reductions(r.out.red[None, :], np.array([r.out.status]),
+                                    np.array([w0s[i]]), grid.static[[i]])
+        return float(m["df_pinion"][0])
+
+    for j in sorted(jumps_raw, key=lambda j: (j["row"], BRANCH_ORDER[j["branch"]])):
+        lab = grid.labels.iloc[j["row"]]
+        entry = {c: (lab[c].item() if hasattr(lab[c], "item") else lab[c]) for c in label_cols}
+        entry.update(branch=j["branch"], rpm=j["rpm"], to_rpm=j["to_rpm"],
+                     df_pinion_from=df_of(j["row"], j["branch"]),
+                     df_pinion_to=df_of(j["to_row"], j["branch"]),
+                     to_converged=bool(by_key[(j["to_row"], j["branch"])].out.converged))
+        jumps.append(entry)
+    df.attrs["jump_speeds"] = jumps
+    return df

@@ -1,0 +1,636 @@
+"""Periodic steady states by shooting: Newton's method on the period map, Floquet
+multipliers, and the time-marching fallback.
+
+A steady response of period T = N / f_mesh (N = the mesh table's period in mesh cycles,
+1 for perfect gears) is a fixed point of the period map z(0) -> z(T). The map is
+evaluated with the same Numba Dormand-Prince kernel as every other run
+(:func:`dytem_fast.kernel.dopri5.run_point` with ``n_settle = 0`` and
+``n_record = N``), so a shooting solution and a time-marching solution are solutions of
+the same discrete model.
+
+**Rigid-body rotation (the semi-definite system).** The equations depend on the angles
+only through the shaft twists and the mesh deflection, so a common rotation of all four
+inertias is free, and the momentum ``P = ID thD' + I1 th1' + (R1/R2)(I2 th2' + IL thL')``
+is conserved exactly (dP/dt = TD - TL R1/R2 = 0 by the torque balance that
+:class:`~dytem_fast.system.GearSystem` enforces). The full 12 x 12 monodromy matrix
+therefore always has a double multiplier 1 (rigid rotation angle and rigid rotation
+speed, a Jordan block), whatever the stability of the gear dynamics. Shooting works in
+the reduced space that removes both: the state is written as
+
+    z = z_s + E u,     u in R^n  (n = 10 for DYTEM, 2 for DYTE)
+
+with ``z_s`` the static deflection of the steady start (MODEL.md section 5, theta_gear
+= 0, zero speeds) and the columns of ``E`` the elastic mode shapes of the linearised
+system (:mod:`dytem_fast.modes`, at the mean-compliance mesh stiffness k = 1/mean(1/k_m))
+in position and in velocity. Mode shapes are mass-orthogonal to the rigid mode, so every
+such state has P = 0 and the same mass-weighted mean angle as z_s; both are conserved,
+so z(T) - z_s lies in the range of E again (to integration accuracy) and its modal
+projection ``u' = G(u)`` is the symmetry-reduced period map. Its Jacobian ``D G`` is the
+reduced monodromy matrix; its eigenvalues are the 12 Floquet multipliers less the two
+rigid-body ones, so ``floquet_max`` never sees them.
+
+**Scaling and the residual.** ``E`` is scaled so that ``|u|^2`` is the energy of the
+state's deviation from z_s (linearised strain + kinetic energy) in units of the static
+mesh strain energy E_st = W0^2 / (2 k). The shooting residual is therefore a physical,
+dimensionless closure error:
+
+    shooting_residual = |G(u) - u|_2 = sqrt(E(z(T) - z(0)) / E_st)
+
+i.e. the RMS-equivalent mesh deflection of the closure error divided by the static mesh
+deflection W0/k (for the presets W0/k = 8.9 um, so 1e-6 is 9 pm). Newton stops when it is
+<= ``tol`` (default 1e-6).
+
+**Newton.** The Jacobian ``D G - I`` comes from forward finite differences of the
+period map (one run per reduced coordinate, step ``fd_step`` in the same energy units,
+default 1e-3 so a perturbation carries 1e-6 of the static mesh energy); steps are
+limited to a trust radius and damped by backtracking on the residual; between fresh
+Jacobians the matrix is updated by Broyden's rank-one formula when the residual falls
+fast enough. In continuation the first step uses the neighbouring orbit's monodromy
+(a chord step; a fresh Jacobian is taken only if it fails to reduce the residual), so a
+continued point costs about n + 3 runs of one period: the guess, one or two Newton
+steps, and the n runs of the Jacobian at the orbit. The kernel's step sequence is
+deterministic and restarts at every table jump and contact switch, so the period map is
+smooth up to the integration error and Newton converges fast down to that noise floor
+(System A at 9000 rpm from the static state: residual 0.94 -> 0.34 (a step cut to the
+trust radius) -> 1.2e-6 -> 2e-8, then noise at ~1e-8 with rtol 1e-6). ``tol`` must stay
+above that floor, about 1e-2 rtol: loosen ``tol`` with ``rtol``.
+
+**Floquet multipliers** are the eigenvalues of the reduced monodromy matrix: the
+finite-difference Jacobian of the period map at the converged orbit (Newton's last one
+when it was taken within ``floquet_refresh`` energy units of the orbit, else a fresh
+one, never a Broyden-updated matrix). ``stable`` means ``floquet_max < 1``. (The
+lightly damped shaft modes of the presets have multipliers near exp(-zeta_t omega T),
+about 0.999: they are why time marching settles so slowly, and why ``floquet_max`` of
+a stable orbit of the presets is close to, but below, 1.)
+
+**Recording.** The response of a converged orbit repeats every period, so its metrics
+over one period equal those over any window up to the closure residual: by default the
+one-period run that closed Newton is the recording (free). When a time history is kept
+(``simulate(..., history=True)``) or ``record_window = True``, ``record_cycles`` are
+run from the orbit instead. An unstable orbit is recorded over one period only (a
+longer run drifts off it). Run counters (steps, rhs_evals, ...) are totals over every
+kernel run of the point.
+
+**Fallback.** Where Newton does not converge (no attracting period-T orbit nearby:
+amplitude modulation, a subharmonic, chaos), :func:`solve` time-marches ``settle_cycles``
+from the starting state and records ``record_cycles``, then tries Newton again from the
+end state with period T and, if ``subharmonic``, 2T; the message says which. Where
+that fails too, the row is the time-marched response (``converged`` False).
+
+Everything here is plain Python around the kernel; the kernel itself never raises
+(status codes), and a failing run makes Newton back off or fall back, never raise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kernel import dopri5 as K
+from .kernel.pack import STATUS_MESSAGES, STATUS_NAMES, Settings
+
+#: Default Newton tolerance on the shooting residual (energy-scaled, dimensionless).
+TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class ShootingOptions:
+    """Options of the shooting solver (all dimensionless unless stated).
+
+    tol: Newton stops when the shooting residual (module docstring) is <= tol.
+    max_iterations: Newton iterations (Jacobian solves) at most, per attempt.
+    fd_step: finite-difference step of the Jacobian, in the energy units of ``u``.
+    trust_radius: largest Newton step, in the energy units of ``u`` (1 = a deviation
+      carrying the static mesh strain energy).
+    floquet_refresh: recompute the Jacobian at the converged orbit when the last one was
+      taken farther than this from it (energy units).
+    subharmonic: on failure, also try the period-2T orbit (after time marching).
+    fallback: time-march when Newton fails (else report the failure with NaN metrics).
+    record_window: record ``record_cycles`` from a converged orbit instead of its one
+      period (module docstring, "Recording").
+    """
+
+    tol: float = TOL
+    max_iterations: int = 12
+    fd_step: float = 1e-3
+    trust_radius: float = 0.5
+    floquet_refresh: float = 1e-2
+    subharmonic: bool = True
+    fallback: bool = True
+    record_window: bool = False
+
+    def __post_init__(self):
+        from .errors import ValidationError
+
+        for key in ("tol", "fd_step", "trust_radius", "floquet_refresh"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValidationError(f"shooting.{key}", v, "must be a finite number > 0")
+        v = self.max_iterations
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValidationError("shooting.max_iterations", v, "must be a whole number >= 1")
+        for key in ("subharmonic", "fallback", "record_window"):
+            if not isinstance(getattr(self, key), (bool, np.bool_)):
+                raise ValidationError(f"shooting.{key}", getattr(self, key), "must be true or false")
+
+    @classmethod
+    def from_any(cls, value) -> "ShootingOptions":
+        from .errors import ValidationError
+
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, dict):
+            unknown = set(value) - set(cls.__dataclass_fields__)
+            if unknown:
+                raise ValidationError(f"shooting.{sorted(unknown)[0]}", value[sorted(unknown)[0]],
+                                      f"unknown option; known: {', '.join(cls.__dataclass_fields__)}")
+            return cls(**value)
+        raise ValidationError("shooting", value, "must be a mapping of shooting options")
+
+
+# ====================================================================== reduced space
+@dataclass
+class Reduction:
+    """The symmetry-reduced coordinates z = base + embed @ u (module docstring).
+
+    base: (12,) static state z_s. embed: (12, n). project: (n, 12), project @ embed = I,
+    and project annihilates the rigid rotation angle and speed. omega: (n/2,) elastic
+    natural frequencies (rad/s). e_ref: static mesh strain energy W0^2/(2k) (J).
+    ok/reason: False with a reason where the reduction does not exist (more than one
+    zero-frequency mode, e.g. a free shaft), so no periodic orbit can be isolated."""
+
+    base: np.ndarray
+    embed: np.ndarray
+    project: np.ndarray
+    omega: np.ndarray
+    e_ref: float
+    ok: bool = True
+    reason: str = ""
+
+    @property
+    def n(self) -> int:
+        return int(self.embed.shape[1])
+
+    def state(self, u: np.ndarray) -> np.ndarray:
+        return self.base + self.embed @ u
+
+    def coords(self, z: np.ndarray) -> np.ndarray:
+        return self.project @ (z - self.base)
+
+
+def reduction(p: np.ndarray, base: np.ndarray) -> Reduction:
+    """The reduced coordinates for the kernel parameter vector ``p`` (``pack.params_vector``)
+    around the static state ``base`` (``pack.initial_state`` with the steady start)."""
+    kbar = p[K.P_KBAR]
+    if p[K.P_MODEL] == K.MODEL_DYTE:
+        dofs = np.array([1, 2])  # th1, th2 in the 6-DOF order (thD, th1, th2, thL, y1, y2)
+        mass = np.array([p[K.P_I1], p[K.P_I2]])
+        g = np.array([p[K.P_R1], -p[K.P_R2]])
+        stiff = kbar * np.outer(g, g)
+    else:
+        dofs = np.arange(6)
+        mass = np.array([p[K.P_ID], p[K.P_I1], p[K.P_I2], p[K.P_IL], p[K.P_M1], p[K.P_M2]])
+        a = np.array([1.0, -1.0, 0, 0, 0, 0])
+        b = np.array([0, 0, 1.0, -1.0, 0, 0])
+        g = np.array([0, p[K.P_R1], -p[K.P_R2], 0, -1.0, 1.0])
+        stiff = (p[K.P_KT1] * np.outer(a, a) + p[K.P_KT2] * np.outer(b, b)
+                 + np.diag([0, 0, 0, 0, p[K.P_K1], p[K.P_K2]]) + kbar * np.outer(g, g))
+    mh = 1.0 / np.sqrt(mass)
+    w2, v = np.linalg.eigh(mh[:, None] * stiff * mh[None, :])
+    w = np.sqrt(np.clip(w2, 0.0, None))
+    phi = mh[:, None] * v  # mass-normalised: phi^T M phi = I
+    elastic = w > 1e-6 * w.max()
+    n_rigid = int((~elastic).sum())
+    e_ref = 0.5 * p[K.P_W0] ** 2 / kbar
+    sq = math.sqrt(2.0 * e_ref)
+    w = w[elastic]
+    phi = phi[:, elastic]
+    m = w.size
+    embed = np.zeros((12, 2 * m))
+    project = np.zeros((2 * m, 12))
+    pos = 2 * dofs
+    vel = 2 * dofs + 1
+    for k in range(m):
+        embed[pos, k] = phi[:, k] * sq / w[k]
+        embed[vel, m + k] = phi[:, k] * sq
+        mphi = mass * phi[:, k]
+        project[k, pos] = w[k] * mphi / sq
+        project[m + k, vel] = mphi / sq
+    ok = n_rigid == 1
+    reason = "" if ok else (f"the linearised system has {n_rigid} zero-frequency modes (one "
+                            "expected, the rigid rotation): no isolated periodic orbit")
+    return Reduction(np.array(base, float), embed, project, np.concatenate([w, w]), e_ref, ok,
+                     reason)
+
+
+# ====================================================================== the period map
+class PeriodMap:
+    """The reduced period map u -> G(u) over ``cycles`` mesh cycles, on the kernel.
+
+    ``table`` is the 9-tuple of :func:`dytem_fast.kernel.pack.table_arrays`. Counts the
+    kernel runs and their steps (``runs``, ``steps``, ``rejected``, ``nfev``, ``events``).
+    ``pool``: an optional executor on which the n finite-difference runs of a Jacobian
+    are run concurrently (the kernel releases the GIL; every run is a deterministic
+    function of its input, so the Jacobian does not depend on the pool)."""
+
+    def __init__(self, p, table, settings: Settings, red: Reduction, cycles: int,
+                 fd_step: float = 1e-3, pool=None):
+        self.p = p
+        self.fd_step = float(fd_step)
+        self.table = table
+        self.s = settings
+        self.red = red
+        self.cycles = int(cycles)
+        self.pool = pool
+        self.hmax = settings.max_step / p[K.P_FMESH]
+        self.runs = 0
+        self.steps = 0
+        self.rejected = 0
+        self.nfev = 0
+        self.events = 0
+        self.max_err = 0.0
+
+    def _kernel(self, z0, n_settle: int, n_record: int, hist=None):
+        """One kernel run from state z0 (no counting): (status, reductions)."""
+        s = self.s
+        out = np.zeros(K.N_RED)
+        h = np.zeros((0, K.N_HIST)) if hist is None else hist
+        budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
+        status = K.run_point(self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
+                             int(n_settle), int(n_record), s.points_per_cycle,
+                             int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
+                             int(budget), int(s.locate_switches), int(s.breakpoints), out, h)
+        return int(status), out
+
+    def _count(self, out):
+        self.runs += 1
+        self.steps += int(out[K.R_STEPS])
+        self.rejected += int(out[K.R_REJECTED])
+        self.nfev += int(out[K.R_NFEV])
+        self.events += int(out[K.R_EVENTS])
+        self.max_err = max(self.max_err, float(out[K.R_MAX_ERR]))
+
+    def run(self, z0, n_settle: int, n_record: int, hist=None):
+        """One counted kernel run from state z0; returns (status, reductions)."""
+        status, out = self._kernel(z0, n_settle, n_record, hist)
+        self._count(out)
+        return status, out
+
+    def _map(self, status, out):
+        if status != K.OK:
+            return np.full(self.red.n, np.nan), out, status
+        g = self.red.coords(out[K.R_Y_END:K.R_Y_END + 12])
+        if not np.all(np.isfinite(g)):
+            return np.full(self.red.n, np.nan), out, K.NON_FINITE
+        return g, out, status
+
+    def __call__(self, u):
+        """(G(u), reductions of the one-period run, status); G is NaN on a failed run."""
+        return self._map(*self.run(self.red.state(u), 0, self.cycles))
+
+    def jacobian(self, u, g0):
+        """Forward-difference D G(u) (n x n), or None when a perturbed run fails."""
+        n = self.red.n
+        eta = self.fd_step
+        states = [self.red.state(u + eta * np.eye(n)[k]) for k in range(n)]
+        one = lambda z: self._kernel(z, 0, self.cycles)  # noqa: E731
+        runs = list(self.pool.map(one, states)) if self.pool is not None else map(one, states)
+        jac = np.empty((n, n))
+        ok = True
+        for k, (status, out) in enumerate(runs):  # counted in column order: deterministic
+            self._count(out)
+            gk, _, st = self._map(status, out)
+            ok = ok and st == K.OK
+            jac[:, k] = (gk - g0) / eta
+        return jac if ok else None
+
+
+@dataclass
+class NewtonResult:
+    """Outcome of one Newton attempt on the reduced period map.
+
+    u, g: the last iterate and G(u); red_last: the reductions of the run u -> G(u) (one
+    orbit period: the recording of a converged orbit). fd_jac, fd_at: the last
+    finite-difference Jacobian and where it was taken (None if none was taken)."""
+
+    converged: bool
+    u: np.ndarray
+    residual: float
+    iterations: int
+    g: np.ndarray | None
+    red_last: np.ndarray | None
+    fd_jac: np.ndarray | None = None
+    fd_at: np.ndarray | None = None
+    reason: str = ""
+
+
+def newton(pmap: PeriodMap, u0: np.ndarray, opts: ShootingOptions,
+           jac0: np.ndarray | None = None) -> NewtonResult:
+    """Damped Newton on F(u) = G(u) - u (trust radius, backtracking, Broyden updates
+    between fresh finite-difference Jacobians). ``jac0``: a reduced monodromy to start
+    from (a neighbour's, in continuation: a chord step); a fresh one is taken when the
+    one in hand does not reduce the residual."""
+    n = pmap.red.n
+    u = np.array(u0, float)
+    g, red_last, st = pmap(u)
+    if st != K.OK:
+        return NewtonResult(False, u, math.inf, 0, None, None,
+                            reason=f"the period map failed at the start ({STATUS_NAMES[st]})")
+    F = g - u
+    rho = float(np.linalg.norm(F))
+    jac = None if jac0 is None else np.array(jac0, float)
+    fresh = False  # is ``jac`` the finite-difference Jacobian at u?
+    fd_jac = fd_at = None
+    it = 0
+    reason = ""
+    while rho > opts.tol:
+        if it >= opts.max_iterations:
+            reason = f"no convergence in {opts.max_iterations} Newton iterations (residual {rho:.3g})"
+            break
+        if jac is None:
+            jac = pmap.jacobian(u, g)
+            if jac is None:
+                reason = "a perturbed period-map run failed"
+                break
+            fd_jac, fd_at, fresh = jac, u.copy(), True
+        it += 1
+        A = jac - np.eye(n)
+        du = np.linalg.lstsq(A, -F, rcond=None)[0]
+        norm = float(np.linalg.norm(du))
+        if norm > opts.trust_radius:
+            du *= opts.trust_radius / norm
+        lam = 1.0
+        accepted = False
+        for _ in range(6):  # backtracking: halve the step until the residual falls
+            ut = u + lam * du
+            gt, rt, stt = pmap(ut)
+            if stt == K.OK:
+                Ft = gt - ut
+                rho_t = float(np.linalg.norm(Ft))
+                if rho_t < (1.0 - 1e-4 * lam) * rho or rho_t <= opts.tol:
+                    accepted = True
+                    break
+            lam *= 0.5
+        if not accepted:
+            if not fresh:
+                jac = None  # the neighbour's or updated Jacobian misled: take a fresh one
+                continue
+            reason = f"the Newton direction does not reduce the residual ({rho:.3g})"
+            break
+        step = lam * du
+        ratio = rho_t / rho
+        dF = Ft - F
+        u, g, F, rho, red_last = ut, gt, Ft, rho_t, rt
+        if rho <= opts.tol:
+            break
+        if ratio < 0.3:
+            # Broyden's rank-one update of A = DG - I keeps the fast convergence cheap
+            jac = A + np.outer(dF - A @ step, step) / float(step @ step) + np.eye(n)
+        else:
+            jac = None
+        fresh = False
+    converged = rho <= opts.tol
+    return NewtonResult(converged, u, rho, it, g, red_last, fd_jac, fd_at,
+                        "" if converged else reason)
+
+
+def floquet(monodromy: np.ndarray) -> tuple[np.ndarray, float]:
+    """(multipliers sorted by decreasing modulus, largest modulus)."""
+    mu = np.linalg.eigvals(monodromy)
+    mu = mu[np.argsort(-np.abs(mu), kind="stable")]
+    return mu, float(np.abs(mu[0])) if mu.size else math.nan
+
+
+# ====================================================================== one point
+@dataclass
+class Orbit:
+    """The periodic orbit found by :func:`solve` (``Response.orbit``).
+
+    state: z(0) (12, SI) on the orbit, time origin at mesh position 0. u: its reduced
+    coordinates. cycles: the orbit period in mesh cycles (table period or twice it).
+    multipliers: the non-trivial Floquet multipliers (complex, by decreasing modulus).
+    monodromy: the reduced monodromy matrix (n x n, energy-scaled modal coordinates),
+    a finite-difference Jacobian of the period map taken at the orbit."""
+
+    state: np.ndarray
+    u: np.ndarray
+    cycles: int
+    multipliers: np.ndarray
+    monodromy: np.ndarray
+
+
+@dataclass
+class Outcome:
+    """Everything one operating point produces (a sweep row or a simulate() call)."""
+
+    red: np.ndarray  # (N_RED,) reductions of the recording run, counters = totals
+    status: int  # kernel status of the recording run
+    converged: bool
+    iterations: int  # Newton iterations, all attempts together
+    residual: float
+    floquet_max: float
+    stable: bool | None  # None where no orbit was found
+    orbit: Orbit | None
+    end_state: np.ndarray  # state to continue from (orbit state, or marched end state)
+    marched: bool  # a time march was run (fallback)
+    message: str
+    history: np.ndarray | None = None
+    runs: int = 0
+
+    @property
+    def cycles(self) -> int:
+        return self.orbit.cycles if self.orbit is not None else 0
+
+
+def table_period_cycles(period: float) -> int | None:
+    """The table period as a whole number of mesh cycles, or None."""
+    n = round(period)
+    if n >= 1 and abs(period - n) <= 1e-9 * max(1.0, period):
+        return int(n)
+    return None
+
+
+def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions, *,
+          guesses=(), march_from: np.ndarray | None = None, jac0=None, history: bool = False,
+          accept=None, pool=None) -> Outcome:
+    """Shoot for the periodic steady state of one operating point and record it.
+
+    p: kernel parameter vector; table: ``pack.table_arrays`` tuple; base: the static
+    state (steady start). guesses: states z(0) to start Newton from, tried in order
+    (default: the static state). march_from: state the fallback time march starts from
+    (default: the first guess). jac0: a reduced monodromy to start Newton with (used for
+    the first guess only). accept: optional predicate ``accept(NewtonResult, floquet_max)
+    -> bool`` (continuation refuses a solution that left the branch); a refused or failed
+    attempt moves on to the next guess, then to the fallback. pool: executor for the
+    finite-difference runs (:class:`PeriodMap`).
+
+    Recording (module docstring): a converged orbit is recorded over one orbit period
+    (the run that closed Newton) unless a history is kept or ``opts.record_window``, when
+    ``settings.record_cycles`` are run from the orbit (``settle_cycles`` are not needed:
+    the orbit is already steady); an unstable orbit is always recorded over one period
+    (time marching would leave it), and the message says so. After a fallback march only
+    a stable orbit is accepted.
+    """
+    red_ = reduction(p, base)
+    ncyc = table_period_cycles(table[2])
+    guesses = [np.asarray(g, float) for g in guesses] or [red_.base.copy()]
+    march_from = guesses[0] if march_from is None else np.asarray(march_from, float)
+    hist = np.zeros((settings.record_cycles * settings.points_per_cycle, K.N_HIST)) if history else None
+    pm = PeriodMap(p, table, settings, red_, ncyc or 1, opts.fd_step, pool)
+    iterations = 0
+    notes = []
+    best = [math.inf]
+
+    def attempt(u0, cycles, jac_start):
+        """Newton, then the Floquet multipliers from a Jacobian at the orbit."""
+        nonlocal iterations
+        pm.cycles = cycles
+        res = newton(pm, u0, opts, jac_start)
+        iterations += res.iterations
+        best[0] = min(best[0], res.residual)
+        if not res.converged:
+            notes.append(res.reason)
+            return res, None
+        mono = res.fd_jac
+        if mono is None or np.linalg.norm(res.u - res.fd_at) > opts.floquet_refresh:
+            mono = pm.jacobian(res.u, res.g)
+        if mono is None:
+            notes.append("a period-map run near the orbit failed (no Floquet multipliers)")
+            return res, None
+        mu, mmax = floquet(mono)
+        return res, (mu, mmax, mono)
+
+    def finish(res, fl, cycles, marched, message):
+        mu, mmax, mono = fl
+        state = red_.state(res.u)
+        orbit = Orbit(state, res.u.copy(), cycles, mu, mono)
+        unstable = not mmax < 1.0
+        if hist is not None:
+            hist[:] = 0.0
+            st, rec = pm.run(state, 0, cycles if unstable else settings.record_cycles, hist)
+        elif unstable or not opts.record_window or settings.record_cycles == cycles:
+            st, rec = K.OK, res.red_last.copy()  # the orbit period that closed Newton
+        else:
+            st, rec = pm.run(state, 0, settings.record_cycles)
+        if unstable:
+            message = "; ".join(x for x in (message, f"unstable orbit (floquet_max {mmax:.4g}): "
+                                            f"recorded over its period of {cycles} cycles") if x)
+        _totals(rec, pm)
+        return Outcome(rec, st, True, iterations, res.residual, mmax, bool(mmax < 1.0), orbit,
+                       state, marched, message, hist, pm.runs)
+
+    if not red_.ok or ncyc is None:
+        notes.append("shooting not possible: " + (red_.reason or (
+            f"the mesh table period {table[2]:g} is not a whole number of mesh cycles")))
+    else:
+        for z0 in guesses:
+            res, fl = attempt(red_.coords(z0), ncyc, jac0)
+            jac0 = None
+            if fl is not None and (accept is None or accept(res, fl[1])):
+                return finish(res, fl, ncyc, False, "")
+            if fl is not None:  # refused by ``accept``
+                notes.append(f"an unstable orbit (floquet_max {fl[1]:.4g}) was refused"
+                             if not fl[1] < 1.0 else "an orbit off the continued branch was refused")
+
+    notes = [x for x in dict.fromkeys(notes) if x]  # unique, in order
+    if not opts.fallback:
+        rec = np.full(K.N_RED, np.nan)
+        _totals(rec, pm)
+        return Outcome(rec, K.NON_FINITE, False, iterations, best[0], math.nan, None, None,
+                       march_from, False, "shooting failed: " + "; ".join(notes), hist, pm.runs)
+    # --- fallback: time march from march_from, then try to polish the end state
+    if hist is not None:
+        hist[:] = 0.0
+    st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, hist)
+    end = rec[K.R_Y_END:K.R_Y_END + 12].copy()
+    marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
+    why = "; ".join(notes) or "no orbit"
+    if st == K.OK and red_.ok and ncyc is not None:
+        for cycles in [ncyc] + ([2 * ncyc] if opts.subharmonic else []):
+            res, fl = attempt(red_.coords(end), cycles, None)
+            # after a march the attractor is near: only a stable orbit is the steady state
+            if fl is not None and fl[1] < 1.0:
+                msg = f"Newton from the first guess failed ({why}); converged after {marched_note}"
+                if cycles != ncyc:
+                    msg += f"; period-{cycles // ncyc} (subharmonic) orbit"
+                return finish(res, fl, cycles, True, msg)
+    _totals(rec, pm)
+    msg = f"shooting did not converge ({why}); {marched_note} from the starting state"
+    if ncyc is not None:
+        msg += (f" (no stable orbit of period {ncyc}" + (f" or {2 * ncyc}" if opts.subharmonic
+                                                        else "") + " cycles found)")
+    return Outcome(rec, st, False, iterations, best[0], math.nan, None, None, end, True, msg,
+                   hist, pm.runs)
+
+
+def _totals(rec: np.ndarray, pm: PeriodMap) -> None:
+    """Counters of the recording row = totals over every kernel run of the point."""
+    rec[K.R_STEPS] = pm.steps
+    rec[K.R_REJECTED] = pm.rejected
+    rec[K.R_NFEV] = pm.nfev
+    rec[K.R_EVENTS] = pm.events
+    rec[K.R_MAX_ERR] = pm.max_err
+
+
+# ====================================================================== simulate()
+#: Metrics a shooting run adds to ``simulate`` and sweep rows (units in pack.METRIC_UNITS).
+SHOOTING_METRICS = ("converged", "newton_iterations", "shooting_residual", "floquet_max",
+                    "stable", "orbit_cycles")
+
+
+def outcome_metrics(out: Outcome) -> dict:
+    """The shooting metrics of one outcome (scalars; ``stable`` None where unknown)."""
+    return {"converged": bool(out.converged), "newton_iterations": int(out.iterations),
+            "shooting_residual": float(out.residual), "floquet_max": float(out.floquet_max),
+            "stable": out.stable, "orbit_cycles": int(out.cycles)}
+
+
+def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool = True,
+                      options=None, guess=None):
+    """:func:`dytem_fast.simulate` with ``start="shooting"`` (see the module docstring).
+
+    guess: optional state z(0) (12, SI) to start Newton from instead of the static state
+    (e.g. ``Response.orbit.state`` of a neighbouring speed). Returns a Response whose
+    metrics add ``converged``, ``newton_iterations``, ``shooting_residual``,
+    ``floquet_max``, ``stable`` and ``orbit_cycles``, and whose ``orbit`` holds the
+    periodic orbit (state, multipliers, monodromy) when one was found."""
+    import pandas as pd
+
+    from .kernel.pack import (check_rpm, initial_state, metrics_from_reductions,
+                              params_vector, static_maxima, table_arrays)
+    from .simulation import _HIST_INDEX, HISTORY_UNITS, Response
+
+    opts = ShootingOptions.from_any(options)
+    rpm = check_rpm(rpm)
+    p = params_vector(system, rpm, settings)
+    base = initial_state(system, settings)
+    table = table_arrays(system.mesh)
+    guesses = [base] if guess is None else [np.asarray(guess, float)]
+    out = solve(p, table, settings, base, opts, guesses=guesses, history=history)
+    static = np.array([static_maxima(system.mesh, settings.points_per_cycle)])
+    m = metrics_from_reductions(out.red[None, :], np.array([out.status]),
+                                np.array([system.static_load]), static)
+    metrics = {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
+    metrics["settled"] = bool(metrics["settled"] or out.converged)
+    if settings.model == "dyte":
+        metrics["max_shaft_torque_pinion"] = float("nan")
+        metrics["max_shaft_torque_gear"] = float("nan")
+    metrics.update(outcome_metrics(out))
+    metrics["status"] = STATUS_NAMES[out.status]
+    ran = out.converged or out.marched  # else no recording run: the status is a placeholder
+    metrics["message"] = "; ".join(x for x in (out.message, STATUS_MESSAGES[out.status] if ran
+                                               else "") if x)
+    frame = None
+    if history:
+        n_rec = settings.record_cycles * settings.points_per_cycle
+        rows = int(min(n_rec, out.red[K.R_N])) if np.isfinite(out.red[K.R_N]) else 0
+        frame = pd.DataFrame({name: out.history[:rows, idx] for name, idx in _HIST_INDEX.items()})
+        frame["regime"] = frame["regime"].astype(np.int8)
+        frame.attrs["units"] = dict(HISTORY_UNITS)
+    resp = Response(system, rpm, settings, metrics, frame)
+    resp.orbit = out.orbit
+    return resp

@@ -1,0 +1,294 @@
+"""Continuation sweeps (dytem_fast.continuation): both branches of System A's jump, the
+unstable middle orbit, jump speeds, and independence of the thread count.
+
+Anchors are physical, not golden numbers: the mesh-governed natural frequency of System
+A (``modes``) locates the resonance; contact loss softens the mesh, so the resonance
+curve leans to lower speeds and the up-sweep jumps up below the linear resonance speed.
+Stability is checked independently of the Floquet multipliers by time marching from the
+orbits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dytem_fast.continuation import continuation_sweep
+from dytem_fast.errors import ValidationError
+from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.modes import natural_frequencies, resonance_speeds
+from dytem_fast.shooting import PeriodMap, reduction
+
+#: 250 rpm steps: coarse for CI time, fine enough for continuation to stay on a branch.
+RPM = np.arange(5500.0, 11001.0, 250.0)
+
+
+@pytest.fixture(scope="module")
+def system_a(presets):
+    return presets["A"]
+
+
+@pytest.fixture(scope="module")
+def both(system_a):
+    return continuation_sweep(system_a, RPM, direction="both", threads=2)
+
+
+def _branch(df, name):
+    sub = df[df["branch"] == name]
+    return sub.set_index("rpm")
+
+
+def test_rows_and_columns(both):
+    up, down = _branch(both, "up"), _branch(both, "down")
+    assert list(up.index) == list(RPM) and list(down.index) == list(RPM)
+    for col in ("branch", "converged", "newton_iterations", "shooting_residual", "floquet_max",
+                "stable", "orbit_cycles", "coexisting", "jump"):
+        assert col in both.columns and col in both.attrs["units"]
+    assert both.attrs["orbit_states"].shape == (len(both), 12)
+    conv = both[both["converged"]]
+    assert (conv["shooting_residual"] <= 1e-6).all()
+    assert (both["status"].astype(str) == "ok").all()
+
+
+def test_up_and_down_differ_around_the_resonance_and_agree_away(system_a, both):
+    """The two sweeps coexist on one interval of speeds, below the linear mesh resonance
+    (softening), where the down branch is far above the up branch; elsewhere the two
+    give the same orbit (Newton tolerance 1e-6 in the energy norm: 1e-4 relative on the
+    dynamic factors is generous)."""
+    n_res = resonance_speeds(system_a, natural_frequencies(system_a))[0][3]  # mesh mode
+    up, down = _branch(both, "up"), _branch(both, "down")
+    co = up["coexisting"].to_numpy()
+    assert co.sum() >= 5
+    speeds = RPM[co]
+    # one contiguous interval
+    assert np.array_equal(speeds, RPM[(RPM >= speeds.min()) & (RPM <= speeds.max())])
+    assert speeds.max() < n_res
+    assert (down.loc[speeds, "df_pinion"] > 1.3 * up.loc[speeds, "df_pinion"]).all()
+    away = RPM[~co]
+    assert away.min() < speeds.min() and away.max() > speeds.max()  # both sides seen
+    np.testing.assert_allclose(up.loc[away, "df_pinion"], down.loc[away, "df_pinion"], rtol=1e-4)
+    np.testing.assert_allclose(up.loc[away, "df_gear"], down.loc[away, "df_gear"], rtol=1e-4)
+
+
+def test_jump_speeds(both):
+    """The up branch ends where it jumps up to the resonant branch (the last speed of the
+    coexisting interval); the down branch ends at the low-speed end of the interval."""
+    up, down = _branch(both, "up"), _branch(both, "down")
+    speeds = RPM[up["coexisting"].to_numpy()]
+    jumps = both.attrs["jump_speeds"]
+    ups = [j for j in jumps if j["branch"] == "up"]
+    downs = [j for j in jumps if j["branch"] == "down"]
+    assert len(ups) == 1 and len(downs) == 1
+    ju, jd = ups[0], downs[0]
+    assert ju["rpm"] == speeds.max() and ju["to_rpm"] == ju["rpm"] + 250.0
+    assert ju["df_pinion_to"] > 1.3 * ju["df_pinion_from"] and ju["to_converged"]
+    assert jd["rpm"] == speeds.min() and jd["to_rpm"] == jd["rpm"] - 250.0
+    assert jd["df_pinion_to"] < jd["df_pinion_from"]
+    # the rows say the same
+    assert list(up.index[up["jump"]]) == [ju["rpm"]]
+    assert list(down.index[down["jump"]]) == [jd["rpm"]]
+    assert ju["df_pinion_from"] == pytest.approx(up.loc[ju["rpm"], "df_pinion"])
+
+
+def test_branches_are_stable_and_the_middle_one_is_not(both):
+    up, down, mid = _branch(both, "up"), _branch(both, "down"), _branch(both, "middle")
+    for br in (up, down):
+        conv = br[br["converged"]]
+        assert conv["stable"].all() and (conv["floquet_max"] < 1).all()
+    speeds = RPM[up["coexisting"].to_numpy()]
+    assert len(mid) >= len(speeds) // 2  # found at most coexisting speeds
+    assert set(mid.index) <= set(speeds)
+    assert (~mid["stable"]).all() and (mid["floquet_max"] > 1.01).all()
+    # between the two stable orbits
+    lo, hi = up.loc[mid.index, "df_pinion"], down.loc[mid.index, "df_pinion"]
+    assert ((mid["df_pinion"] > lo) & (mid["df_pinion"] < hi)).all()
+
+
+def _march(system, rpm, z0, cycles):
+    """Max mesh force over the last cycle of a time march of ``cycles`` from z0 (N)."""
+    st = Settings(start="shooting")
+    pm = PeriodMap(params_vector(system, rpm, st), table_arrays(system.mesh), st, None, 1)
+    status, out = pm.run(z0, cycles - 1, 1)
+    assert status == K.OK
+    return out[K.R_MAX_W]
+
+
+def test_stability_flags_agree_with_time_marching(system_a, both):
+    """Independent of the multipliers: a time march from each stable orbit stays on it;
+    from the middle orbit, perturbed by 1e-4 of the static energy, it leaves (to one of
+    the stable orbits)."""
+    mid = both[both["branch"] == "middle"]
+    i = mid.index[len(mid) // 2]
+    rpm = float(both.loc[i, "rpm"])
+    rows = {b: both.index[(both["rpm"] == rpm) & (both["branch"] == b)][0]
+            for b in ("up", "down", "middle")}
+    z = {b: both.attrs["orbit_states"][r] for b, r in rows.items()}
+    w_orbit = {b: both.loc[r, "max_mesh_force"] for b, r in rows.items()}
+    w0 = system_a.static_load
+    for b in ("up", "down"):
+        assert _march(system_a, rpm, z[b], 60) == pytest.approx(w_orbit[b], abs=1e-3 * w0)
+    # the perturbation: 1e-2 energy units (1e-4 of the static mesh energy), spread over
+    # every reduced coordinate
+    st = Settings(start="shooting")
+    red = reduction(params_vector(system_a, rpm, st), initial_state(system_a, st))
+    u = red.coords(z["middle"]) + 1e-2 / np.sqrt(red.n)
+    w_end = _march(system_a, rpm, red.state(u), 60)
+    assert abs(w_end - w_orbit["middle"]) > 0.1 * w0
+    assert min(abs(w_end - w_orbit["up"]), abs(w_end - w_orbit["down"])) < 0.02 * w0
+
+
+def test_results_do_not_depend_on_the_thread_count(presets):
+    """DYTE (cheap: 2 reduced coordinates) across its jump, both directions and the
+    middle orbit: bit-for-bit identical tables on 1 and 3 threads."""
+    rpm = np.arange(9400.0, 10201.0, 200.0)
+    a = continuation_sweep(presets["A"], rpm, direction="both", model="dyte", threads=1)
+    b = continuation_sweep(presets["A"], rpm, direction="both", model="dyte", threads=3)
+    assert a["coexisting"].any()
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    np.testing.assert_array_equal(a.attrs["orbit_states"], b.attrs["orbit_states"])
+    assert a.attrs["jump_speeds"] == b.attrs["jump_speeds"]
+
+
+def test_single_directions_and_none(presets):
+    """"up" and "none" give one row per speed; without continuation every speed starts
+    from the static state, which at the coexisting speed 9000 rpm reaches the low orbit,
+    the same one the up sweep follows."""
+    rpm = [8800.0, 9000.0]
+    up = continuation_sweep(presets["A"], rpm, direction="up", model="dyte", threads=1)
+    none = continuation_sweep(presets["A"], rpm, direction="none", model="dyte", threads=1)
+    assert list(up["branch"].astype(str)) == ["up", "up"]
+    assert list(none["branch"].astype(str)) == ["none", "none"]
+    assert not up["coexisting"].any() and not up["jump"].any()
+    np.testing.assert_allclose(up["df_pinion"], none["df_pinion"], rtol=1e-4)
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"direction": "sideways"}, "direction"),
+    ({"start": "steady"}, "start"),
+    ({"middle": "yes"}, "middle"),
+    ({"shooting": {"tol": -1}}, "shooting.tol"),
+    ({"threads": 0}, "threads"),
+    ({"settle_cycle": 10}, "settle_cycle"),
+    ({"record_cycles": 0}, "record_cycles"),
+])
+def test_bad_arguments_are_refused(presets, kwargs, key):
+    with pytest.raises(ValidationError) as err:
+        continuation_sweep(presets["A"], [9000.0], **kwargs)
+    assert err.value.key == key
+
+
+# ------------------------------------------------------------- sweep files and the CLI
+SHOOTING_SWEEP = """
+title = "jump, small"
+output = "{out}"
+rpm = {{ start = 9400, stop = 10200, step = 200 }}
+[settings]
+start = "shooting"
+direction = "both"
+model = "dyte"
+[settings.shooting]
+tol = 1e-7
+[[case]]
+name = "A"
+system = "ozguven1991-A"
+"""
+
+
+@pytest.fixture
+def shooting_sweep(tmp_path):
+    out = tmp_path / "jump.parquet"
+    path = tmp_path / "jump.toml"
+    path.write_text(SHOOTING_SWEEP.format(out=out.as_posix()))
+    return path, out
+
+
+def test_sweep_file_settings(shooting_sweep, tmp_path):
+    from dytem_fast.config import load_sweep
+
+    path, _ = shooting_sweep
+    spec = load_sweep(path)
+    assert spec.continuation == {"direction": "both", "middle": True, "shooting": {"tol": 1e-7}}
+    assert spec.settings["start"] == "shooting" and "direction" not in spec.settings
+    # start = "shooting" alone: every speed on its own
+    alone = path.read_text().replace('direction = "both"\n', "")
+    (tmp_path / "alone.toml").write_text(alone)
+    assert load_sweep(tmp_path / "alone.toml").continuation["direction"] == "none"
+    # a time-marching file has none
+    plain = path.read_text().replace('start = "shooting"\ndirection = "both"\n', "")
+    plain = plain.replace("[settings.shooting]\ntol = 1e-7\n", "")
+    (tmp_path / "plain.toml").write_text(plain)
+    assert load_sweep(tmp_path / "plain.toml").continuation is None
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ('direction = "both"', 'direction = "sideways"', "settings.direction"),
+    ('direction = "both"', "middle = 1", "settings.middle"),
+    ("tol = 1e-7", "tol = -1.0", "settings.shooting.tol"),
+    ("tol = 1e-7", "tolerance = 1e-7", "settings.shooting.tolerance"),
+    ('start = "shooting"', 'start = "steady"', "settings.direction"),
+])
+def test_bad_sweep_file_settings_are_refused(shooting_sweep, tmp_path, old, new, key):
+    from dytem_fast.config import load_sweep
+
+    path, _ = shooting_sweep
+    bad = tmp_path / "bad.toml"
+    bad.write_text(path.read_text().replace(old, new))
+    with pytest.raises(ValidationError) as err:
+        load_sweep(bad)
+    assert err.value.key == key
+
+
+def test_cli_sweep_writes_branches_and_jumps_and_plots_them(shooting_sweep, tmp_path):
+    from typer.testing import CliRunner
+
+    from dytem_fast.cli import app
+    from dytem_fast.results import read_results
+
+    runner = CliRunner()
+    path, out = shooting_sweep
+    res = runner.invoke(app, ["sweep", str(path), "--threads", "2"])
+    assert res.exit_code == 0, res.output
+    assert "jump: A, up branch ends at" in res.output
+    df = read_results(out)
+    assert set(df["branch"].astype(str)) >= {"up", "down"}
+    for col in ("coexisting", "jump", "stable", "floquet_max"):
+        assert col in df.columns
+    assert df["coexisting"].any() and df["jump"].any()
+    assert df.attrs["jump_speeds"] and df.attrs["jump_speeds"][0]["system"] == "A"
+    assert df.attrs["settings"]["direction"] == "both"
+    fig = tmp_path / "jump.png"
+    res = runner.invoke(app, ["plot", str(out), "-o", str(fig)])
+    assert res.exit_code == 0 and fig.stat().st_size > 10_000
+    # continuation sweeps run here, in one file: the distributed options are refused
+    for extra in (["--scheduler", "local:2"], ["--resume"]):
+        res = runner.invoke(app, ["sweep", str(path), *extra])
+        assert res.exit_code == 2 and "not supported" in res.output, res.output
+
+
+def test_cli_run_start_shooting():
+    from typer.testing import CliRunner
+
+    from dytem_fast.cli import app
+
+    res = CliRunner().invoke(app, ["run", "ozguven1991-A", "--rpm", "9000", "--start",
+                                   "shooting", "--model", "dyte"])
+    assert res.exit_code == 0, res.output
+    assert "converged" in res.output and "floquet_max" in res.output
+
+
+def test_plot_shows_branches_stability_and_jumps(both):
+    from dytem_fast.plots import plot_branches
+
+    ax = plot_branches(both, metrics=("df_pinion",))[0]
+    styles = {(ln.get_color(), ln.get_linestyle()) for ln in ax.get_lines()}
+    assert ("C0", "-") in styles and ("C3", "-") in styles  # stable up and down: solid
+    assert ("0.45", "--") in styles  # the unstable middle orbit: dashed
+    labels = ax.get_legend_handles_labels()[1]
+    assert "up, stable" in labels and "middle, unstable" in labels
+    vlines = {ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_linestyle() == ":"}
+    assert {j["rpm"] for j in both.attrs["jump_speeds"]} <= vlines  # jump speeds marked
+    import matplotlib.pyplot as plt
+
+    plt.close(ax.figure)
