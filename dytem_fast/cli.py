@@ -166,7 +166,7 @@ def _progress_bar():
     return bar, update
 
 
-# --- issue 7: sweeps by shooting and continuation (dytem_fast.continuation) ----------
+# ----------------------------------------- sweeps by shooting and continuation (continuation.py)
 def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_points,
                         layout):
     """`dytem sweep` of a file with ``start = "shooting"`` in [settings]: periodic steady
@@ -217,7 +217,6 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
                    f"(df_pinion {j['df_pinion_from']:.4g}) -> {j['to_rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_to']:.4g}"
                    f"{'' if j['to_converged'] else ', no periodic orbit'})")
-# --- end issue 7 -----------------------------------------------------------------------
 
 
 @app.command()

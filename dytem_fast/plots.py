@@ -11,6 +11,21 @@ import numpy as np
 import pandas as pd
 
 GRID_COLUMNS = ("system", "model", "method", "rpm", "mesh_frequency", "branch")
+FACTOR_NAMES = {"df_pinion": "dynamic factor, pinion (stress based)",
+                "df_gear": "dynamic factor, gear (stress based)",
+                "df_force": "dynamic factor (force based)"}
+
+
+def _finish_speed_axes(axes, metrics, title, legend_size):
+    """Labels, grid, legend and title of the dynamic-factor-against-speed panels."""
+    for ax, metric in zip(axes, metrics):
+        ax.set_xlabel("pinion speed (rev/min)")
+        ax.set_ylabel(FACTOR_NAMES.get(metric, metric) + " (-)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=legend_size)
+    if title:
+        axes[0].figure.suptitle(title)
+    axes[0].figure.tight_layout()
 
 
 def _plt():
@@ -69,9 +84,6 @@ def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "
         fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.2), sharey=True,
                                  squeeze=False)
         axes = axes[0]
-    names = {"df_pinion": "dynamic factor, pinion (stress based)",
-             "df_gear": "dynamic factor, gear (stress based)",
-             "df_force": "dynamic factor (force based)"}
     ok = df[df["status"].astype(str) == "ok"] if "status" in df else df
     for ax, metric in zip(axes, metrics):
         for label, sub in _groups(ok, units):
@@ -79,17 +91,11 @@ def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "
             if "model" in sub and (sub["model"].astype(str) == "dyte").all():
                 style = ":"  # the gear-pair-only model, drawn over the 6-DOF curve
             ax.plot(sub["rpm"], sub[metric], style, lw=1.4, label=label)
-        ax.set_xlabel("pinion speed (rev/min)")
-        ax.set_ylabel(names.get(metric, metric) + " (-)")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    if title:
-        axes[0].figure.suptitle(title)
-    axes[0].figure.tight_layout()
+    _finish_speed_axes(axes, metrics, title, 8)
     return axes
 
 
-# --- issue 7: continuation sweeps (branch, stable, jump columns) -----------------------
+# ------------------------------------------ continuation sweeps (branch, stable, jump columns)
 BRANCH_COLOURS = {"up": "C0", "down": "C3", "middle": "0.45", "none": "C2"}
 
 
@@ -126,9 +132,6 @@ def plot_branches(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear
         fig, axes = plt.subplots(1, len(metrics), figsize=(6.5 * len(metrics), 4.6),
                                  sharey=True, squeeze=False)
         axes = axes[0]
-    names = {"df_pinion": "dynamic factor, pinion (stress based)",
-             "df_gear": "dynamic factor, gear (stress based)",
-             "df_force": "dynamic factor (force based)"}
     ok = df[df["status"].astype(str) == "ok"] if "status" in df else df
     groups = _groups(ok, units)
     for ax, metric in zip(axes, metrics):
@@ -166,15 +169,8 @@ def plot_branches(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear
                     ax.text(x0, 0.01, f" {br} jump\n {x0:.0f} rpm", color=colour, fontsize=7,
                             transform=ax.get_xaxis_transform(), va="bottom",
                             ha="left" if br == "up" else "right")
-        ax.set_xlabel("pinion speed (rev/min)")
-        ax.set_ylabel(names.get(metric, metric) + " (-)")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    if title:
-        axes[0].figure.suptitle(title)
-    axes[0].figure.tight_layout()
+    _finish_speed_axes(axes, metrics, title, 7)
     return axes
-# --- end issue 7 ------------------------------------------------------------------------
 
 
 def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pinion",

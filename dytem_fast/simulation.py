@@ -101,7 +101,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
                         solver=solver, rtol=rtol, atol=atol, substeps=substeps,
                         max_step=max_step, max_steps=max_steps,
                         locate_switches=locate_switches, breakpoints=breakpoints)
-    if settings.start == "shooting":  # --- issue 7: periodic steady state by shooting
+    if settings.start == "shooting":  # periodic steady state by shooting (shooting.py)
         from .shooting import simulate_shooting
 
         return simulate_shooting(system, rpm, settings, history=history, options=shooting)

@@ -326,7 +326,7 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
     ``message``. ``DataFrame.attrs["units"]`` maps every column to its unit. A failing
     point gets its status and message and NaN metrics; the other rows are unaffected.
     """
-    if start == "shooting" or direction is not None:  # --- issue 7: shooting, continuation
+    if start == "shooting" or direction is not None:  # steady states by shooting: continuation.py
         from .continuation import continuation_sweep
 
         return continuation_sweep(
