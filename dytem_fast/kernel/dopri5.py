@@ -1,5 +1,5 @@
 """The Numba kernel: gear-model right-hand side, mesh switch, Dormand-Prince 5(4) stepper,
-adaptive and fixed drivers, in-loop reductions, and the parallel sweep driver.
+adaptive and fixed drivers, in-loop reductions, and the block driver that sweep threads call.
 
 Everything jitted lives in this one module on purpose: Numba's on-disk cache does not see
 edits to functions defined in other modules (NUMERICS.md), so the right-hand side and the
@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .tableau import A, B, C, E, P
 
@@ -762,6 +762,8 @@ def run_block(points, params, y0s, table_id, km_all, xs_all, tab_off, tab_n, per
     thread count or on the blocking.
     """
     nh = np.empty((0, N_HIST))
+    red = np.empty(N_RED)  # this thread's own: the kernel updates it at every output
+    # point, and rows of red_out next to each other may be another thread's (false sharing)
     for q in range(points.size):
         i = points[q]
         tb = table_id[i]
@@ -775,35 +777,6 @@ def run_block(points, params, y0s, table_id, km_all, xs_all, tab_off, tab_n, per
             params[i], km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
             bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
             eng_all[2, eo:eo + ne], eps_all[tb], y0s[i], n_settle, n_record, ppc, fixed,
-            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red_out[i], nh)
-
-
-# ============================================================ parallel sweep driver
-@njit(parallel=True, **JIT)
-def run_many(params, y0s, table_id, km_all, xs_all, tab_off, tab_n, periods, interps,
-             bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-             n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
-             locate, use_bp, order, red_out, status_out):
-    """Run every point of a grid in parallel (one trajectory per prange iteration).
-
-    Point i uses parameter row ``params[i]``, initial state ``y0s[i]`` and mesh table
-    ``table_id[i]`` (tables concatenated in ``*_all`` with offsets and sizes). ``order``
-    permutes the iterations (interleaving costly and cheap points for load balance);
-    each point writes only its own rows of ``red_out`` and ``status_out``, so results
-    are independent of the thread count and of the order.
-    """
-    nh = np.empty((0, N_HIST))
-    for q in prange(order.size):
-        i = order[q]
-        tb = table_id[i]
-        o = tab_off[tb]
-        nt = tab_n[tb]
-        bo = bp_off[tb]
-        eo = eng_off[tb]
-        ne = eng_n[tb]
-        hmax = hmax_cycles / params[i, P_FMESH]
-        status_out[i] = run_point(
-            params[i], km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
-            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
-            eng_all[2, eo:eo + ne], eps_all[tb], y0s[i], n_settle, n_record, ppc, fixed,
-            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red_out[i], nh)
+            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red, nh)
+        for r in range(N_RED):
+            red_out[i, r] = red[r]
