@@ -95,10 +95,12 @@ def _loop_dense(n, h, y, Kst, out):
 
 @njit
 def _loop_record(n, spacing, y, p, km, xs, period, interp, share, s1, s2, eps, red, hist):
+    ext = np.empty((6, 50))  # pair-share extremes at 50 output phases, once per run
+    K.engagement_extremes(share, s1, s2, eps, 50, ext)
     reg = 1
     for j in range(n):
         reg = K.record(j, j * spacing, y, p, km, xs, period, interp, -math.inf, math.inf,
-                       share, s1, s2, eps, 0, 0, 0.0, red, hist, reg)
+                       share, s1, s2, eps, ext, 0, 0, 0.0, red, hist, reg)
     return reg
 
 
@@ -304,10 +306,11 @@ def runs(quick: bool, ns: dict) -> tuple[list[dict], list[dict], dict]:
 
 
 def what_if_error_model(cases) -> list[dict]:
-    """What-if, measured: the kernel module's current source compiled with
-    ``error_model="numpy"`` added to its JIT options (division by zero gives inf/nan
-    instead of raising, so no exception paths: the RHS and helpers inline). Loaded from a
-    temporary copy; the package is untouched. Same inputs, results compared bit for bit."""
+    """What the kernel's ``error_model="numpy"`` buys, measured: the kernel module's current
+    source compiled with Numba's default ``error_model="python"`` instead (every float
+    division gets a ZeroDivisionError path, so the helpers keep exception call paths and
+    are not inlined). Loaded from a temporary copy; the package is untouched. Same inputs,
+    results compared bit for bit."""
     import importlib
     import re
     import shutil
@@ -317,10 +320,10 @@ def what_if_error_model(cases) -> list[dict]:
 
     src_dir = Path(K.__file__).parent
     text = (src_dir / "dopri5.py").read_text()
-    new, n = re.subn(r"^JIT = dict\(([^)]*)\)", r'JIT = dict(\1, error_model="numpy")', text,
+    new, n = re.subn(r'^(JIT = dict\([^)]*)error_model="numpy"', r'\1error_model="python"', text,
                      count=1, flags=re.M)
     if n != 1:
-        return [{"case": "n/a: JIT options line not found"}]
+        return [{"case": "n/a: JIT options line with error_model='numpy' not found"}]
     new = new.replace("cache=True", "cache=False")
     rows = []
     with tempfile.TemporaryDirectory(prefix="dytem-whatif-") as tmp:
@@ -346,7 +349,7 @@ def what_if_error_model(cases) -> list[dict]:
                     K.run_point = orig
                 same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
                 rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,
-                             "error_model=numpy ms": t1 * 1e3, "speed-up": t0 / t1,
+                             "error_model=python ms": t1 * 1e3, "numpy speed-up": t1 / t0,
                              "ns / eval now": t0 / m0["rhs_evals"] * 1e9,
                              "ns / eval what-if": t1 / m1["rhs_evals"] * 1e9,
                              "bitwise same results": same})
@@ -373,9 +376,9 @@ def main(quick: bool = False) -> C.Report:
               "(errors against the same run at rtol 1e-10, atol 1e-15)", switch_rows)
     if not quick:
         wi = what_if_error_model([("A", 8000), ("C", 8000), ("C", 16000)])
-        rep.table("What-if (measured): the kernel compiled with error_model='numpy' "
-                  "(100 settle + 20 record cycles)", wi)
-        rep.data["what_if_error_model_numpy"] = wi
+        rep.table("What error_model='numpy' buys (measured): the kernel compiled with Numba's "
+                  "default error_model='python' instead (100 settle + 20 record cycles)", wi)
+        rep.data["what_if_error_model_python"] = wi
     rhs_ns = ns["kernel rhs (switch evaluated)"]
     rep.target("kernel rhs alone (jitted loop)", rhs_ns, RHS_TARGET_NS, higher=False, unit=" ns")
     worst = max(s["ns_per_eval"])
@@ -387,10 +390,11 @@ def main(quick: bool = False) -> C.Report:
     rep.data.update(summary=s, micro_ns=ns)
     user = ns.get("user-side rhs, in place (lower bound)", math.nan)
     rep.note(f"The kernel's rhs costs {rhs_ns / user:.1f}x the user-side in-place RHS of the same "
-             f"equations ({rhs_ns:.0f} vs {user:.0f} ns). Cause found: Numba's default "
-             "error_model='python' gives every float division a ZeroDivisionError path, so the "
-             "helpers (lookup, mesh_force, rhs) keep exception/NRT-refcount call paths and are "
-             "not inlined into dp_step/run_point; see the what-if table (full mode).")
+             f"equations ({rhs_ns:.0f} vs {user:.0f} ns): it adds the table look-up with period "
+             "wrap, c_m = coef sqrt(k_m) and the method/model switches. The kernel is compiled "
+             "with error_model='numpy' (Numba's default 'python' gives every float division a "
+             "ZeroDivisionError path and keeps the helpers from inlining; full mode measures "
+             "the difference).")
     rep.note(f"Rejected share of attempted steps (defaults): median "
              f"{100 * C.median(s['rejected_share']):.1f} %, max {100 * max(s['rejected_share']):.1f} %.")
     rep.note(f"RHS evaluations without breakpoints / with (switch location on): median "
