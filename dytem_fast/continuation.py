@@ -78,7 +78,7 @@ def _table(grid, i: int):
     """The pack.table_arrays tuple of grid row i, sliced from the concatenated tables."""
     (km_all, xs_all, tab_off, tab_n, periods, interps, bp_all, bp_off, bp_n, eng_all,
      eng_off, eng_n, eps_all) = grid.tables
-    tb = int(grid.table_id[i])
+    tb = grid.table_of(i)
     o, nt = tab_off[tb], tab_n[tb]
     bo, eo, ne = bp_off[tb], eng_off[tb], eng_n[tb]
     return (km_all[o:o + nt], xs_all[o:o + nt], float(periods[tb]), int(interps[tb]),
@@ -105,8 +105,8 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
     for i in rows:
         if stop is not None and stop.is_set():
             break
-        p = grid.params[i]
-        base = grid.y0s[i]
+        p = grid.point_params(i)
+        base = grid.y0(i)
         table = _table(grid, i)
         ncyc = table_period_cycles(table[2])
         red = reduction(p, base)
@@ -185,7 +185,7 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
         if i in found or key in tried or not (up.out.converged and dn.out.converged):
             return
         tried.add(key)
-        p, base, table = grid.params[i], grid.y0s[i], _table(grid, i)
+        p, base, table = grid.point_params(i), grid.y0(i), _table(grid, i)
         red = reduction(p, base)
         guesses = [red.state(0.5 * (up.u + dn.u))]
         jac0 = None
@@ -322,7 +322,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
         ups = {r.index: r for r in rows if r.branch == "up"}
         downs = {r.index: r for r in rows if r.branch == "down"}
         for i in ups.keys() & downs.keys():
-            coexist[i] = _distinct(ups[i], downs[i], float(grid.w0[i]))
+            coexist[i] = _distinct(ups[i], downs[i], float(grid.vw0[grid.variant[i]]))
         if middle:
             per_line: dict[int, list[int]] = {}
             for i in np.flatnonzero(coexist):
@@ -342,10 +342,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
 
 def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -> pd.DataFrame:
     idx = np.array([r.index for r in rows], dtype=np.int64)
-    expanded = dataclasses.replace(grid, labels=grid.labels.iloc[idx].reset_index(drop=True),
-                                   params=grid.params[idx], y0s=grid.y0s[idx],
-                                   table_id=grid.table_id[idx], w0=grid.w0[idx],
-                                   static=grid.static[idx], omega_max=grid.omega_max[idx])
+    expanded = grid.subset(idx)
     red = np.array([r.out.red for r in rows]).reshape(len(rows), K.N_RED)
     status = np.array([r.out.status for r in rows], dtype=np.int64)
     df = results_frame(expanded, red, status)
@@ -379,7 +376,7 @@ def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -
     def df_of(i, b):
         r = by_key[(i, b)]
         m = metrics_from_reductions(r.out.red[None, :], np.array([r.out.status]),
-                                    np.array([w0s[i]]), grid.static[[i]])
+                                    np.array([w0s[i]]), grid.vstatic[grid.variant[[i]]])
         return float(m["df_pinion"][0])
 
     for j in sorted(jumps_raw, key=lambda j: (j["row"], BRANCH_ORDER[j["branch"]])):

@@ -158,11 +158,7 @@ def grid_of(spec):
 def subgrid(grid, rows: np.ndarray):
     """The grid restricted to ``rows`` (same mesh tables and settings): a self-contained
     Grid whose point j is the parent's point rows[j]; the kernel sees identical inputs."""
-    rows = np.asarray(rows, dtype=np.int64)
-    return dataclasses.replace(
-        grid, labels=grid.labels.iloc[rows].reset_index(drop=True), params=grid.params[rows],
-        y0s=grid.y0s[rows], table_id=grid.table_id[rows], w0=grid.w0[rows],
-        static=grid.static[rows], omega_max=grid.omega_max[rows])
+    return grid.subset(rows)
 
 
 def block_size_for(points: int, threads: int) -> int:
@@ -180,8 +176,8 @@ def content_hash(text: str, grid) -> str:
     h.update(f"dytem_fast-store-{FORMAT}\0{__version__}\0".encode())
     h.update(text.encode())
     h.update(json.dumps(dataclasses.asdict(grid.settings), sort_keys=True, default=str).encode())
-    for arr in (grid.params, grid.y0s, grid.table_id, grid.w0, grid.static, grid.omega_max,
-                *grid.tables):
+    for arr in (grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id, grid.vw0,
+                grid.vstatic, grid.vomega, *grid.tables):
         a = np.ascontiguousarray(np.asarray(arr))
         h.update(f"{a.dtype.str}{a.shape}".encode())
         h.update(a.tobytes())

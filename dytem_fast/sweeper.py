@@ -11,6 +11,7 @@ is stored: every metric is an in-loop reduction of the kernel.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -37,27 +38,64 @@ GRID_UNITS = {"system": "-", "model": "-", "method": "-", "rpm": "rev/min",
 
 @dataclass
 class Grid:
-    """The flattened grid: one row per point, the kernel's arrays, and the row labels."""
+    """The flattened grid, compact: the kernel's inputs once per system *variant* (one
+    system and one combination of the varied parameters), and per point only the
+    variant's index, the mesh frequency and the row labels. Per-point parameter rows are
+    made inside the kernel's block driver, so the grid costs about 16 B a point plus its
+    labels, whatever the size of the parameter vector.
+    """
 
     labels: pd.DataFrame  # system, model, method, varied parameters, rpm, mesh_frequency
-    params: np.ndarray  # (n, N_PARAMS)
-    y0s: np.ndarray  # (n, 12)
-    table_id: np.ndarray  # (n,)
-    w0: np.ndarray  # (n,) static loads (N)
-    static: np.ndarray  # (n, 3) static maxima per unit load
+    variant: np.ndarray  # (n,) int64: the point's row in the v* arrays
+    fmesh: np.ndarray  # (n,) mesh frequency (Hz): the only kernel input that varies with speed
+    vparams: np.ndarray  # (nv, N_PARAMS), P_FMESH = that of the variant's first speed
+    vy0s: np.ndarray  # (nv, 12) initial states
+    vtable_id: np.ndarray  # (nv,) mesh table of the variant
+    vw0: np.ndarray  # (nv,) static loads (N)
+    vstatic: np.ndarray  # (nv, 3) static maxima per unit load
+    vomega: np.ndarray  # (nv,) highest natural frequency of the variant (rad/s)
     tables: tuple  # concatenated mesh tables for run_block
     settings: Settings
-    omega_max: np.ndarray  # (n,) highest natural frequency of the point's system (rad/s)
 
     @property
     def size(self) -> int:
-        return int(self.params.shape[0])
+        return int(self.variant.shape[0])
+
+    def point_params(self, i: int) -> np.ndarray:
+        """The kernel's parameter vector of point ``i`` (a new array)."""
+        p = self.vparams[self.variant[i]].copy()
+        p[K.P_FMESH] = self.fmesh[i]
+        return p
+
+    def y0(self, i: int) -> np.ndarray:
+        return self.vy0s[self.variant[i]]
+
+    def table_of(self, i: int) -> int:
+        return int(self.vtable_id[self.variant[i]])
+
+    @property
+    def w0(self) -> np.ndarray:
+        """(n,) static load of every point (N)."""
+        return self.vw0[self.variant]
+
+    @property
+    def static(self) -> np.ndarray:
+        """(n, 3) static maxima per unit load of every point."""
+        return self.vstatic[self.variant]
+
+    def subset(self, rows) -> "Grid":
+        """The grid restricted to ``rows``: point j is this grid's point rows[j], with the
+        same variants, tables and settings (the kernel sees identical inputs)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        labels = None if self.labels is None else self.labels.iloc[rows].reset_index(drop=True)
+        return dataclasses.replace(self, labels=labels, variant=self.variant[rows],
+                                   fmesh=self.fmesh[rows])
 
     def cost(self) -> np.ndarray:
         """Relative cost estimate per point, for scheduling only: the simulated time span
         (1/f_mesh per cycle) times omega_max^0.7 (an explicit solver's steps grow with
         the stiffest mode; the exponent fits the measured step counts of systems A-E)."""
-        return self.omega_max ** 0.7 / self.params[:, K.P_FMESH]
+        return self.vomega[self.variant] ** 0.7 / self.fmesh
 
 
 def _as_systems(systems) -> dict[str, GearSystem]:
@@ -140,10 +178,9 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
     from .units import to_si
 
     combos = list(itertools.product(*(vals for _, vals in groups))) or [()]
-    # Column-wise: one parameter row per system variant, repeated over the speeds (only
-    # the mesh frequency depends on the speed), so memory and time per point stay small.
+    # One kernel input row per system variant; per point only its variant and speed.
     nr = rpm_arr.size
-    label_parts, params, y0s, table_id, w0s, static, omega_max = [], [], [], [], [], [], []
+    label_parts, fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega = ([] for _ in range(8))
     tables: list = []
     table_index: dict[int, int] = {}
     for name in names:
@@ -158,25 +195,25 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
                 table_index[id(mesh)] = len(tables)
                 tables.append(mesh)
             if run_set.model == "dyte":
-                w_max = math.sqrt(sys_.mesh.mean_stiffness / sys_.mesh_mass)
+                vomega.append(math.sqrt(sys_.mesh.mean_stiffness / sys_.mesh_mass))
             else:
-                w_max = float(natural_frequencies(sys_)[-1])
-            p = np.repeat(params_vector(sys_, float(rpm_arr[0]), run_set)[None, :], nr, axis=0)
-            p[:, K.P_FMESH] = [sys_.mesh_frequency(float(r)) for r in rpm_arr]
-            params.append(p)
-            y0s.append(np.repeat(initial_state(sys_, run_set)[None, :], nr, axis=0))
-            table_id.append(np.full(nr, table_index[id(mesh)], dtype=np.int64))
-            w0s.append(np.full(nr, sys_.static_load))
-            static.append(np.repeat(np.asarray(static_maxima(mesh, settings.points_per_cycle),
-                                               dtype=float)[None, :], nr, axis=0))
-            omega_max.append(np.full(nr, w_max))
+                vomega.append(float(natural_frequencies(sys_)[-1]))
+            vparams.append(params_vector(sys_, float(rpm_arr[0]), run_set))
+            vy0s.append(initial_state(sys_, run_set))
+            vtable.append(table_index[id(mesh)])
+            vw0.append(sys_.static_load)
+            vstatic.append(static_maxima(mesh, settings.points_per_cycle))
+            f = np.array([sys_.mesh_frequency(float(r)) for r in rpm_arr])
+            fmesh.append(f)
             label_parts.append(pd.DataFrame({"system": name, "model": models[name],
                                              "method": methods[name], **si_values,
-                                             "rpm": rpm_arr, "mesh_frequency": p[:, K.P_FMESH]}))
+                                             "rpm": rpm_arr, "mesh_frequency": f}))
     labels = pd.concat(label_parts, ignore_index=True)
-    return Grid(labels, np.concatenate(params), np.concatenate(y0s), np.concatenate(table_id),
-                np.concatenate(w0s), np.concatenate(static), _concat_tables(tables), settings,
-                np.concatenate(omega_max))
+    nv = len(vparams)
+    return Grid(labels, np.repeat(np.arange(nv, dtype=np.int64), nr), np.concatenate(fmesh),
+                np.array(vparams), np.array(vy0s), np.array(vtable, dtype=np.int64),
+                np.array(vw0), np.array(vstatic, dtype=float), np.array(vomega),
+                _concat_tables(tables), settings)
 
 
 def _concat_tables(tables):
@@ -235,7 +272,8 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
         blocks = [b[wanted[b]] for b in blocks]
         blocks = [b for b in blocks if b.size]
     total = int(sum(b.size for b in blocks))
-    args = (grid.params, grid.y0s, grid.table_id, *grid.tables, s.settle_cycles, s.record_cycles,
+    args = (grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id, *grid.tables,
+            s.settle_cycles, s.record_cycles,
             s.points_per_cycle, int(s.solver == "fixed"), s.substeps, s.rtol, s.atol,
             s.max_step, s.step_budget, int(s.locate_switches), int(s.breakpoints))
 
@@ -298,6 +336,10 @@ def column_units(df: pd.DataFrame) -> dict[str, str]:
     return units
 
 
+#: Points per chunk of an in-memory sweep (the reductions of one chunk are held at a time).
+SWEEP_CHUNK = 8192
+
+
 def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady",
           settle_cycles: int = 100, record_cycles: int = 20, points_per_cycle: int = 50,
           solver: str = "adaptive", rtol: float = 1e-6, atol: float = 1e-12, substeps: int = 8,
@@ -343,5 +385,21 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
                         max_step=max_step, max_steps=max_steps,
                         locate_switches=locate_switches, breakpoints=breakpoints)
     grid = build_grid(systems, rpm, vary=vary, settings=settings, method=method, model=model)
-    red, status = run_grid(grid, threads=threads, block_size=block_size, progress=progress)
-    return results_frame(grid, red, status)
+    if grid.size <= SWEEP_CHUNK:
+        red, status = run_grid(grid, threads=threads, block_size=block_size, progress=progress)
+        return results_frame(grid, red, status)
+    # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk only
+    frames, offset = [], 0
+    for start_row in range(0, grid.size, SWEEP_CHUNK):
+        sub = grid.subset(np.arange(start_row, min(start_row + SWEEP_CHUNK, grid.size)))
+        tick = None if progress is None else (lambda d, t, o=offset: progress(o + d, grid.size))
+        red, status = run_grid(sub, threads=threads, block_size=block_size, progress=tick)
+        frames.append(results_frame(sub, red, status))
+        offset += sub.size
+        del red, status
+    df = pd.concat(frames, ignore_index=True)
+    for col in ("system", "model", "method"):
+        df[col] = pd.Categorical(df[col].astype(str), categories=list(dict.fromkeys(
+            grid.labels[col].astype(str))))
+    df.attrs["units"] = column_units(df)
+    return df

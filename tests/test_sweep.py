@@ -130,3 +130,20 @@ def test_stiff_bearings_carry_the_mesh_force(paper_curves):
     assert np.median(np.abs(ratio_a - 1)) < 0.05
     assert np.max(np.abs(ratio_c - 1)) > 0.20
     assert np.median(np.abs(ratio_c - 1)) > np.median(np.abs(ratio_a - 1))
+
+
+def test_chunked_sweep_equals_one_chunk(monkeypatch):
+    """sweep() runs large grids in chunks (SWEEP_CHUNK points; reductions held for one
+    chunk at a time): the table must be the same, types and categories included."""
+    import dytem_fast.sweeper as sw
+
+    systems = {"C": ozguven1991("C"), "E": ozguven1991("E")}
+    kw = dict(vary={"backlash": [0.0, 1e-4]}, settle_cycles=2, record_cycles=1)
+    rpm = np.linspace(4000.0, 16000.0, 7)
+    whole = sweep(systems, rpm, **kw)
+    monkeypatch.setattr(sw, "SWEEP_CHUNK", 5)
+    seen = []
+    chunked = sweep(systems, rpm, progress=lambda d, t: seen.append((d, t)), **kw)
+    assert chunked.equals(whole) and chunked.dtypes.equals(whole.dtypes)
+    assert list(chunked["system"].cat.categories) == ["C", "E"]
+    assert seen[-1] == (len(whole), len(whole))

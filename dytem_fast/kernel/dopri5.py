@@ -749,34 +749,40 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
 
 # ============================================================ sweep drivers
 @njit(**JIT)
-def run_block(points, params, y0s, table_id, km_all, xs_all, tab_off, tab_n, periods, interps,
-              bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+              periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
               locate, use_bp, red_out, status_out):
     """Run the grid points listed in ``points`` one after the other (GIL released).
 
-    Point i uses parameter row ``params[i]``, initial state ``y0s[i]`` and mesh table
-    ``table_id[i]`` (tables concatenated in ``*_all`` with offsets and sizes). Each
-    point writes only its own rows of ``red_out`` and ``status_out``: threads running
-    disjoint blocks never share an output element, so results do not depend on the
-    thread count or on the blocking.
+    Point i is system variant ``v = variant[i]`` at mesh frequency ``fmesh[i]``: parameter
+    row ``vparams[v]`` with P_FMESH = fmesh[i], initial state ``vy0s[v]``, mesh table
+    ``vtable_id[v]`` (tables concatenated in ``*_all`` with offsets and sizes). Each point
+    writes only its own rows of ``red_out`` and ``status_out``: threads running disjoint
+    blocks never share an output element, so results do not depend on the thread count
+    or on the blocking.
     """
     nh = np.empty((0, N_HIST))
+    p = np.empty(N_PARAMS)
     red = np.empty(N_RED)  # this thread's own: the kernel updates it at every output
     # point, and rows of red_out next to each other may be another thread's (false sharing)
     for q in range(points.size):
         i = points[q]
-        tb = table_id[i]
+        v = variant[i]
+        for r in range(N_PARAMS):
+            p[r] = vparams[v, r]
+        p[P_FMESH] = fmesh[i]
+        tb = vtable_id[v]
         o = tab_off[tb]
         nt = tab_n[tb]
         bo = bp_off[tb]
         eo = eng_off[tb]
         ne = eng_n[tb]
-        hmax = hmax_cycles / params[i, P_FMESH]
+        hmax = hmax_cycles / fmesh[i]
         status_out[i] = run_point(
-            params[i], km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
+            p, km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
             bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
-            eng_all[2, eo:eo + ne], eps_all[tb], y0s[i], n_settle, n_record, ppc, fixed,
+            eng_all[2, eo:eo + ne], eps_all[tb], vy0s[v], n_settle, n_record, ppc, fixed,
             substeps, rtol, atol, hmax, max_steps, locate, use_bp, red, nh)
         for r in range(N_RED):
             red_out[i, r] = red[r]
