@@ -5,8 +5,8 @@ the threads), then the peak-RSS mark is reset (``/proc/self/clear_refs``, Linux)
 sweep of N points runs (system C, speeds spread over 4000-16000 rpm, very short runs:
 1 settle + 1 record cycle). Reported: RSS before, peak during the sweep, growth, and the
 result table's own size (``DataFrame.memory_usage(deep=True)``). Between two sizes the
-growth of the peak should be that of the result table (plus the grid's per-point
-arrays), nothing that scales with the work.
+growth of the peak should be that of the result table (plus the grid's labels and one
+chunk's reductions), nothing that scales with the work.
 """
 
 from __future__ import annotations
@@ -53,7 +53,10 @@ def main(quick: bool = False) -> C.Report:
     except ImportError as exc:
         rep.note(f"dytem_fast.sweep not available ({exc}); memory skipped")
         return rep
-    sizes = ((500, 1), (2000, 1)) if quick else ((2500, 1), (10000, 1), (2500, 20))
+    # Sizes: the growth between 10^4 and 4 x 10^4 points is what scales with the points;
+    # below ~10^4 the allocator's own retention (a few MiB, freed arrays kept as heap
+    # pages once the mmap threshold has risen) is of the size of the table itself.
+    sizes = ((500, 1), (2000, 1)) if quick else ((10000, 1), (40000, 1), (10000, 20))
     rows, res = [], []
     for n, settle in sizes:
         code = CHILD.replace("sys.argv[1]", repr(str(n))).replace("SETTLE", str(settle))

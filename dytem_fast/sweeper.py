@@ -203,12 +203,12 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
             vtable.append(table_index[id(mesh)])
             vw0.append(sys_.static_load)
             vstatic.append(static_maxima(mesh, settings.points_per_cycle))
-            f = np.array([sys_.mesh_frequency(float(r)) for r in rpm_arr])
+            f = sys_.teeth_pinion * rpm_arr / 60.0  # GearSystem.mesh_frequency, vectorised
             fmesh.append(f)
             label_parts.append(pd.DataFrame({"system": name, "model": models[name],
                                              "method": methods[name], **si_values,
                                              "rpm": rpm_arr, "mesh_frequency": f}))
-    labels = pd.concat(label_parts, ignore_index=True)
+    labels = label_parts[0] if len(label_parts) == 1 else pd.concat(label_parts, ignore_index=True)
     nv = len(vparams)
     return Grid(labels, np.repeat(np.arange(nv, dtype=np.int64), nr), np.concatenate(fmesh),
                 np.array(vparams), np.array(vy0s), np.array(vtable, dtype=np.int64),
@@ -307,17 +307,23 @@ def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFra
     labels = grid.labels[ran].reset_index(drop=True)
     st = status[ran]
     m = metrics_from_reductions(red[ran], st, grid.w0[ran], grid.static[ran])
-    df = labels.copy()
-    for key, val in m.items():
-        df[key] = val
-    is_dyte = df["model"].to_numpy() == "dyte"
+    return assemble(labels, m, st)
+
+
+def assemble(labels: pd.DataFrame, metrics: dict, status: np.ndarray) -> pd.DataFrame:
+    """The result table from its parts, without copying the metric columns (a
+    column-wise concat; pandas copy-on-write keeps each array as its own block)."""
+    is_dyte = labels["model"].to_numpy() == "dyte"
     for key in ("max_shaft_torque_pinion", "max_shaft_torque_gear"):
-        df.loc[is_dyte, key] = np.nan
-    df["status"] = pd.Categorical([STATUS_NAMES[int(c)] for c in st],
-                                  categories=list(STATUS_NAMES.values()))
-    df["message"] = pd.array([STATUS_MESSAGES[int(c)] for c in st], dtype="string")
-    for col in ("system", "model", "method"):
-        df[col] = df[col].astype("category")
+        metrics[key][is_dyte] = np.nan
+    codes = np.asarray(status, dtype=np.int64)  # the status codes are 0, 1, 2, 3
+    tail = dict(metrics)
+    tail["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS_NAMES.values()))
+    messages = np.array([STATUS_MESSAGES[c] for c in STATUS_NAMES], dtype=object)
+    tail["message"] = pd.array(messages[codes], dtype="string")
+    head = {c: labels[c].astype("category") if c in ("system", "model", "method") else labels[c]
+            for c in labels.columns}
+    df = pd.concat([pd.DataFrame(head, copy=False), pd.DataFrame(tail, copy=False)], axis=1)
     df.attrs["units"] = column_units(df)
     return df
 
@@ -388,18 +394,20 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
     if grid.size <= SWEEP_CHUNK:
         red, status = run_grid(grid, threads=threads, block_size=block_size, progress=progress)
         return results_frame(grid, red, status)
-    # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk only
-    frames, offset = [], 0
+    # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk
+    # only; the metrics go straight into the table's columns
+    cols: dict | None = None
+    status_all = np.empty(grid.size, dtype=np.int64)
     for start_row in range(0, grid.size, SWEEP_CHUNK):
-        sub = grid.subset(np.arange(start_row, min(start_row + SWEEP_CHUNK, grid.size)))
-        tick = None if progress is None else (lambda d, t, o=offset: progress(o + d, grid.size))
+        rows = np.arange(start_row, min(start_row + SWEEP_CHUNK, grid.size))
+        sub = grid.subset(rows)
+        tick = None if progress is None else (lambda d, t, o=start_row: progress(o + d, grid.size))
         red, status = run_grid(sub, threads=threads, block_size=block_size, progress=tick)
-        frames.append(results_frame(sub, red, status))
-        offset += sub.size
-        del red, status
-    df = pd.concat(frames, ignore_index=True)
-    for col in ("system", "model", "method"):
-        df[col] = pd.Categorical(df[col].astype(str), categories=list(dict.fromkeys(
-            grid.labels[col].astype(str))))
-    df.attrs["units"] = column_units(df)
-    return df
+        m = metrics_from_reductions(red, status, sub.w0, sub.static)
+        if cols is None:
+            cols = {k: np.empty(grid.size, dtype=v.dtype) for k, v in m.items()}
+        for k, v in m.items():
+            cols[k][rows] = v
+        status_all[rows] = status
+        del red, m
+    return assemble(grid.labels, cols, status_all)
