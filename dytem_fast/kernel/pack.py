@@ -8,6 +8,7 @@ row and a ``simulate`` call give the same metrics by construction.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -216,6 +217,7 @@ def table_arrays(mesh: MeshTable):
             mesh.load_share, mesh.stress_pinion, mesh.stress_gear, float(mesh.contact_ratio))
 
 
+@functools.lru_cache(maxsize=64)  # tables are immutable and hash by identity
 def static_maxima(mesh: MeshTable, points_per_cycle: int) -> tuple[float, float, float]:
     """Max static tooth-pair force per unit W0 and max static root stress per unit W0
     (pinion, gear), over the pairs in contact at the same output positions the kernel

@@ -34,6 +34,7 @@ engagement.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -245,7 +246,7 @@ class MeshTable:
         """Time mean of k_m over the period (N/m), exact for the table's interpolation."""
         return float(np.mean(self.mesh_stiffness))
 
-    @property
+    @functools.cached_property  # the table is immutable; 64 x samples evaluations
     def mean_compliance_stiffness(self) -> float:
         """1 / mean(1/k_m) (N/m): the approximate method's constant stiffness (MODEL.md eq. 22)."""
         if self.interpolation == "previous":
