@@ -447,6 +447,10 @@ def exit_margin(reg, wd, wb):
 #: the error estimate small), one in contact (steps are bounded by the mesh oscillation).
 N_PROBE_FREE = 7
 N_PROBE_CONTACT = 1
+#: ... and none in contact when the step starts and ends deeper inside the regime than
+#: this fraction of W0 (a swing of the mesh force out and back within one accepted step
+#: would be far beyond what the error control lets through).
+PROBE_SKIP = 0.25
 
 
 # ================================================================== the driver
@@ -531,6 +535,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
         nfev += 1
     errold = 1e-4
     last_rejected = False
+    g_start = -1.0  # exit margin of the frozen regime at the step start (< 0: unknown)
+    g_skip = PROBE_SKIP * p[P_W0]
 
     while t < t_end:
         if steps + rejected >= max_steps:
@@ -592,7 +598,12 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
             gb = exit_margin(lock, wd1, wb1)
             tb = 1.0
             ta = 0.0
-            n_probe = N_PROBE_FREE if lock == 2 else N_PROBE_CONTACT
+            if lock == 2:
+                n_probe = N_PROBE_FREE
+            elif g_start < g_skip or gb < g_skip:
+                n_probe = N_PROBE_CONTACT
+            else:  # deep inside contact at both ends: no excursion out and back within a step
+                n_probe = 0
             for q in range(1, n_probe + 1):
                 th = q / (n_probe + 1.0)
                 dense(th, h_try, y, K, ytmp)
@@ -612,6 +623,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                 if g0 < -tolw:
                     # the start already lies outside the frozen regime: re-freeze, retry
                     lock = regime_of(wd0, wb0)
+                    g_start = -1.0
                     rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
                     nfev += 1
                     rejected += 1
@@ -692,6 +704,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
             t = t_stop
             lock = new_lock
             restart = True
+            g_start = -1.0  # on the switching surface
         else:
             t = t_new
             if hit_bp:
@@ -711,6 +724,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                 if reg_now != lock:
                     lock = reg_now
                     restart = True
+                g_start = exit_margin(lock, wd1, wb1)
         if restart:
             rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
             nfev += 1
