@@ -83,11 +83,13 @@ class Grid:
         """(n, 3) static maxima per unit load of every point."""
         return self.vstatic[self.variant]
 
-    def subset(self, rows) -> "Grid":
+    def subset(self, rows, labels: bool = True) -> "Grid":
         """The grid restricted to ``rows``: point j is this grid's point rows[j], with the
-        same variants, tables and settings (the kernel sees identical inputs)."""
+        same variants, tables and settings (the kernel sees identical inputs). ``labels``
+        False leaves the row labels out (enough for :func:`run_grid`)."""
         rows = np.asarray(rows, dtype=np.int64)
-        labels = None if self.labels is None else self.labels.iloc[rows].reset_index(drop=True)
+        keep = labels and self.labels is not None
+        labels = self.labels.iloc[rows].reset_index(drop=True) if keep else None
         return dataclasses.replace(self, labels=labels, variant=self.variant[rows],
                                    fmesh=self.fmesh[rows])
 
@@ -391,16 +393,13 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
                         max_step=max_step, max_steps=max_steps,
                         locate_switches=locate_switches, breakpoints=breakpoints)
     grid = build_grid(systems, rpm, vary=vary, settings=settings, method=method, model=model)
-    if grid.size <= SWEEP_CHUNK:
-        red, status = run_grid(grid, threads=threads, block_size=block_size, progress=progress)
-        return results_frame(grid, red, status)
     # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk
     # only; the metrics go straight into the table's columns
     cols: dict | None = None
     status_all = np.empty(grid.size, dtype=np.int64)
     for start_row in range(0, grid.size, SWEEP_CHUNK):
         rows = np.arange(start_row, min(start_row + SWEEP_CHUNK, grid.size))
-        sub = grid.subset(rows)
+        sub = grid.subset(rows, labels=False)
         tick = None if progress is None else (lambda d, t, o=start_row: progress(o + d, grid.size))
         red, status = run_grid(sub, threads=threads, block_size=block_size, progress=tick)
         m = metrics_from_reductions(red, status, sub.w0, sub.static)

@@ -598,6 +598,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
             gb = exit_margin(lock, wd1, wb1)
             tb = 1.0
             ta = 0.0
+            ga = 0.0  # exit margin at ta when ta > 0 (the last probe inside)
             if lock == 2:
                 n_probe = N_PROBE_FREE
             elif g_start < g_skip or gb < g_skip:
@@ -616,6 +617,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                     reg1 = regime_of(wdm, wbm)
                     break
                 ta = th
+                ga = gm
             if tb < 1.0 or reg1 != lock:
                 wd0, wb0, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
                 g0 = exit_margin(lock, wd0, wb0)
@@ -628,14 +630,10 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                     nfev += 1
                     rejected += 1
                     continue
-                if ta > 0.0:
-                    dense(ta, h_try, y, K, ytmp)
-                    wda, wba, _, _ = mesh_force(t + ta * h_try, ytmp, p, km, xs, period, interp,
-                                                phi_lo, phi_hi)
-                    ga = max(exit_margin(lock, wda, wba), 0.0)
-                else:
-                    ga = max(g0, 0.0)
-                # Illinois iteration for the crossing on the dense output
+                ga = max(ga if ta > 0.0 else g0, 0.0)
+                # Illinois iteration for the crossing on the dense output; reg_b is the
+                # regime at tb, the first point known to lie outside the frozen regime
+                reg_b = reg1
                 side = 0
                 for _ in range(60):
                     if tb - ta <= 1e-13:
@@ -659,19 +657,14 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                     else:
                         tb = tm
                         gb = gm
+                        reg_b = regime_of(wdm, wbm)
                         if side == -1:
                             ga *= 0.5
                         side = -1
                     if abs(gm) <= 1e-12 * p[P_W0]:
                         break
                 theta_end = tb
-                # the regime just past the crossing (the probe's if round-off says "inside")
-                dense(tb, h_try, y, K, ytmp)
-                wdm, wbm, _, _ = mesh_force(t + tb * h_try, ytmp, p, km, xs, period, interp,
-                                            phi_lo, phi_hi)
-                new_lock = regime_of(wdm, wbm)
-                if new_lock == lock:
-                    new_lock = reg1
+                new_lock = reg_b
                 events += 1
         if theta_end < 1.0:
             t_stop = t + theta_end * h_try
