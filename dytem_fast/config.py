@@ -294,6 +294,7 @@ def _values(key: str, spec, unit: str) -> list:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Parse and validate a sweep file (nothing is computed)."""
+    from .kernel.pack import METHODS, MODELS
     from .system import OVERRIDES
 
     path = Path(path)
@@ -352,8 +353,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
         systems[name] = system.replace(name=name)
         models[name] = case.get("model", settings.get("model", "dytem"))
         methods[name] = case.get("method", settings.get("method", "ste"))
-        for what, val, allowed in (("model", models[name], ("dytem", "dyte")),
-                                   ("method", methods[name], ("ste", "approximate"))):
+        for what, val, allowed in (("model", models[name], tuple(MODELS)),
+                                   ("method", methods[name], tuple(METHODS))):
             if not isinstance(val, str) or val not in allowed:
                 raise ValidationError(f"{where}.{what}" if what in case else f"settings.{what}", val,
                                       f"must be one of {', '.join(allowed)}")

@@ -113,7 +113,7 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
         rpm = float(grid.labels["rpm"].iloc[i])
         if branch == "none" or not out_rows:
             res = solve(p, table, settings, base, opts, guesses=[base], march_from=base,
-                        accept=lambda r, mmax: mmax < 1.0, pool=pool)
+                        accept=lambda r, mmax: mmax < 1.0, pool=pool, red=red)
             row = _Row(int(i), branch, res, False, red.coords(res.end_state))
         else:
             prev = out_rows[-1]
@@ -137,7 +137,8 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
             orbit = prev.out.orbit
             jac0 = orbit.monodromy if orbit is not None and orbit.cycles == ncyc else None
             res = solve(p, table, settings, base, opts, guesses=guesses,
-                        march_from=prev.out.end_state, jac0=jac0, accept=accept, pool=pool)
+                        march_from=prev.out.end_state, jac0=jac0, accept=accept, pool=pool,
+                        red=red)
             u_new = red.coords(res.end_state)
             # a branch of orbits ends where continuation had to fall back to marching and
             # did not come back to the predicted orbit
@@ -198,7 +199,7 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
                     and float(np.linalg.norm(r.u - dn.u)) > COEXIST_TOLERANCE)
 
         res = solve(p, table, settings, base, mid_opts, guesses=guesses, jac0=jac0,
-                    accept=accept, pool=pool)
+                    accept=accept, pool=pool, red=red)
         if res.converged:
             found[i] = _Row(int(i), "middle", res, False, red.coords(res.end_state))
 

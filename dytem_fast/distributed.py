@@ -120,7 +120,7 @@ class Backend:
         that failed, after all the others are done."""
         from distributed import as_completed
 
-        from .store import IncompleteSweep, subgrid
+        from .store import IncompleteSweep
 
         client = self.client
         tables = grid.tables
@@ -142,8 +142,8 @@ class Backend:
             i = next(pending, None)
             if i is None:
                 return False
-            sub = subgrid(grid, plan.rows(i))
-            payload = dataclasses.replace(sub, labels=None, tables=None)  # run_grid needs neither
+            # run_grid needs neither the labels nor the tables (sent once, above)
+            payload = dataclasses.replace(grid.subset(plan.rows(i), labels=False), tables=None)
             fut = client.submit(_chunk_task, payload, tables_arg, threads, share, vers,
                                 key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
             futures[fut.key] = (i, fut)
@@ -261,7 +261,6 @@ def versions() -> dict:
 
 def _chunk_task(payload, tables, threads, host_share, client_versions):
     """One chunk on a worker: the same kernel and run_grid as a local run."""
-    from .store import block_size_for
     from .sweeper import run_grid
 
     mine = versions()
@@ -271,4 +270,4 @@ def _chunk_task(payload, tables, threads, host_share, client_versions):
 
     grid = dataclasses.replace(payload, tables=tuple(tables))
     n = task_threads(threads, host_share)
-    return run_grid(grid, threads=n, block_size=block_size_for(grid.size, n))
+    return run_grid(grid, threads=n)

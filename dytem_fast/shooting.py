@@ -456,7 +456,7 @@ def table_period_cycles(period: float) -> int | None:
 
 def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions, *,
           guesses=(), march_from: np.ndarray | None = None, jac0=None, history: bool = False,
-          accept=None, pool=None) -> Outcome:
+          accept=None, pool=None, red: Reduction | None = None) -> Outcome:
     """Shoot for the periodic steady state of one operating point and record it.
 
     p: kernel parameter vector; table: ``pack.table_arrays`` tuple; base: the static
@@ -466,7 +466,8 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     the first guess only). accept: optional predicate ``accept(NewtonResult, floquet_max)
     -> bool`` (continuation refuses a solution that left the branch); a refused or failed
     attempt moves on to the next guess, then to the fallback. pool: executor for the
-    finite-difference runs (:class:`PeriodMap`).
+    finite-difference runs (:class:`PeriodMap`). red: the point's :func:`reduction`, when
+    the caller has it already.
 
     Recording (module docstring): a converged orbit is recorded over one orbit period
     (the run that closed Newton) unless a history is kept or ``opts.record_window``, when
@@ -475,7 +476,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     (time marching would leave it), and the message says so. After a fallback march only
     a stable orbit is accepted.
     """
-    red_ = reduction(p, base)
+    red_ = reduction(p, base) if red is None else red
     ncyc = table_period_cycles(table[2])
     guesses = [np.asarray(g, float) for g in guesses] or [red_.base.copy()]
     march_from = guesses[0] if march_from is None else np.asarray(march_from, float)
@@ -577,11 +578,6 @@ def _totals(rec: np.ndarray, pm: PeriodMap) -> None:
 
 
 # ====================================================================== simulate()
-#: Metrics a shooting run adds to ``simulate`` and sweep rows (units in pack.METRIC_UNITS).
-SHOOTING_METRICS = ("converged", "newton_iterations", "shooting_residual", "floquet_max",
-                    "stable", "orbit_cycles")
-
-
 def outcome_metrics(out: Outcome) -> dict:
     """The shooting metrics of one outcome (scalars; ``stable`` None where unknown)."""
     return {"converged": bool(out.converged), "newton_iterations": int(out.iterations),
@@ -598,11 +594,8 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     metrics add ``converged``, ``newton_iterations``, ``shooting_residual``,
     ``floquet_max``, ``stable`` and ``orbit_cycles``, and whose ``orbit`` holds the
     periodic orbit (state, multipliers, monodromy) when one was found."""
-    import pandas as pd
-
-    from .kernel.pack import (check_rpm, initial_state, metrics_from_reductions,
-                              params_vector, static_maxima, table_arrays)
-    from .simulation import _HIST_INDEX, HISTORY_UNITS, Response
+    from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
+    from .simulation import Response, history_frame, point_metrics
 
     opts = ShootingOptions.from_any(options)
     rpm = check_rpm(rpm)
@@ -611,14 +604,8 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     table = table_arrays(system.mesh)
     guesses = [base] if guess is None else [np.asarray(guess, float)]
     out = solve(p, table, settings, base, opts, guesses=guesses, history=history)
-    static = np.array([static_maxima(system.mesh, settings.points_per_cycle)])
-    m = metrics_from_reductions(out.red[None, :], np.array([out.status]),
-                                np.array([system.static_load]), static)
-    metrics = {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
+    metrics = point_metrics(system, settings, out.red, out.status)
     metrics["settled"] = bool(metrics["settled"] or out.converged)
-    if settings.model == "dyte":
-        metrics["max_shaft_torque_pinion"] = float("nan")
-        metrics["max_shaft_torque_gear"] = float("nan")
     metrics.update(outcome_metrics(out))
     metrics["status"] = STATUS_NAMES[out.status]
     ran = out.converged or out.marched  # else no recording run: the status is a placeholder
@@ -628,9 +615,7 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     if history:
         n_rec = settings.record_cycles * settings.points_per_cycle
         rows = int(min(n_rec, out.red[K.R_N])) if np.isfinite(out.red[K.R_N]) else 0
-        frame = pd.DataFrame({name: out.history[:rows, idx] for name, idx in _HIST_INDEX.items()})
-        frame["regime"] = frame["regime"].astype(np.int8)
-        frame.attrs["units"] = dict(HISTORY_UNITS)
+        frame = history_frame(out.history, rows)
     resp = Response(system, rpm, settings, metrics, frame)
     resp.orbit = out.orbit
     return resp

@@ -9,8 +9,8 @@ import pandas as pd
 
 from .kernel import dopri5 as K
 from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings, check_rpm,
-                          initial_state, metrics_from_reductions, params_vector, static_maxima,
-                          table_arrays)
+                          dyte_nan, initial_state, metrics_from_reductions, params_vector,
+                          static_maxima, table_arrays)
 from .system import GearSystem
 
 #: History column -> unit (``Response.history``).
@@ -118,19 +118,27 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
                          settings.substeps, settings.rtol, settings.atol,
                          settings.max_step / p[K.P_FMESH], settings.step_budget,
                          int(settings.locate_switches), int(settings.breakpoints), red, hist)
-    static = np.array([static_maxima(system.mesh, settings.points_per_cycle)])
-    m = metrics_from_reductions(red[None, :], np.array([status]),
-                                np.array([system.static_load]), static)
-    metrics = {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
-    if model == "dyte":
-        metrics["max_shaft_torque_pinion"] = float("nan")
-        metrics["max_shaft_torque_gear"] = float("nan")
+    metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
     frame = None
     if history:
-        rows = int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N])
-        frame = pd.DataFrame({name: hist[:rows, idx] for name, idx in _HIST_INDEX.items()})
-        frame["regime"] = frame["regime"].astype(np.int8)
-        frame.attrs["units"] = dict(HISTORY_UNITS)
+        frame = history_frame(hist, int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N]))
     return Response(system, rpm, settings, metrics, frame)
+
+
+def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, status: int) -> dict:
+    """The metrics of one run (scalars) from its reductions (``simulate``, shooting)."""
+    static = np.array([static_maxima(system.mesh, settings.points_per_cycle)])
+    m = metrics_from_reductions(red[None, :], np.array([status]),
+                                np.array([system.static_load]), static)
+    dyte_nan(m, np.array([settings.model]))
+    return {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
+
+
+def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
+    """The first ``rows`` rows of a kernel history array as ``Response.history``."""
+    frame = pd.DataFrame({name: hist[:rows, idx] for name, idx in _HIST_INDEX.items()})
+    frame["regime"] = frame["regime"].astype(np.int8)
+    frame.attrs["units"] = dict(HISTORY_UNITS)
+    return frame

@@ -51,7 +51,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .config import MAX_POINTS  # grids above it are refused
+from .config import MAX_POINTS, _check_grid_size  # grids above MAX_POINTS are refused
 from .errors import ValidationError
 
 FORMAT = 1
@@ -155,17 +155,6 @@ def grid_of(spec):
                       method=spec.methods, model=spec.models)
 
 
-def subgrid(grid, rows: np.ndarray):
-    """The grid restricted to ``rows`` (same mesh tables and settings): a self-contained
-    Grid whose point j is the parent's point rows[j]; the kernel sees identical inputs."""
-    return grid.subset(rows)
-
-
-def block_size_for(points: int, threads: int) -> int:
-    """Blocks small enough that a chunk's tail leaves no thread idle for long."""
-    return max(1, min(8, math.ceil(points / (32 * max(1, threads)))))
-
-
 def content_hash(text: str, grid) -> str:
     """sha256 over the sweep text, the version, the settings and every kernel input."""
     import pandas as pd
@@ -217,9 +206,9 @@ def estimate(spec, *, cores: int, sample_points: int = 6) -> Estimate:
     cost = grid.cost()
     order = np.argsort(cost)
     pick = order[_sample_indices(grid.size, sample_points)]
-    run_grid(subgrid(grid, pick[:1]), threads=1)  # loads the compiled kernel
+    run_grid(grid.subset(pick[:1], labels=False), threads=1)  # loads the compiled kernel
     t0 = time.perf_counter()
-    run_grid(subgrid(grid, pick), threads=1)
+    run_grid(grid.subset(pick, labels=False), threads=1)
     dt = time.perf_counter() - t0
     per_cost = dt / float(cost[pick].sum())
     per_point = per_cost * float(cost.mean())
@@ -237,7 +226,7 @@ def chunk_frame(grid, rows: np.ndarray, red: np.ndarray, status: np.ndarray, cat
     with a leading ``point`` column (grid row number)."""
     from .sweeper import results_frame
 
-    df = results_frame(subgrid(grid, rows), red, status)
+    df = results_frame(grid.subset(rows), red, status)
     if len(df) != rows.size:
         raise RuntimeError(f"chunk of {rows.size} points returned {len(df)} rows")
     for col, cats in categories.items():
@@ -424,15 +413,14 @@ def _run_threads(grid, plan: Plan, todo: list[int], threads: int | None,
                 if stop.is_set():
                     return
                 rows = plan.rows(i)
-                sub = subgrid(grid, rows)
+                sub = grid.subset(rows, labels=False)
                 last = [0]
 
                 def prog(done, total, last=last):
                     on_points(done - last[0])
                     last[0] = done
 
-                red, status = run_grid(sub, threads=threads, block_size=block_size_for(rows.size, threads),
-                                       progress=prog, stop=stop)
+                red, status = run_grid(sub, threads=threads, progress=prog, stop=stop)
                 if stop.is_set() or (status < 0).any():
                     return
                 on_done(i, red, status)
@@ -497,9 +485,7 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
         raise ValidationError("threads", threads, "must be a whole number >= 1")
     n = spec.n_points
-    if n > MAX_POINTS:
-        raise ValidationError("grid", n, f"has more than {MAX_POINTS:.0e} points; split the sweep "
-                                         "into several files (e.g. one per case)")
+    _check_grid_size(n)  # the rule of load_sweep (a spec may also be built in code)
     limit = MAX_POINTS_WITHOUT_CONFIRMATION if limit is None else int(limit)
 
     backend = None

@@ -27,8 +27,8 @@ from .errors import ValidationError
 from .modes import natural_frequencies
 from .kernel import dopri5 as K
 from .kernel.pack import (METRIC_UNITS, MODELS, METHODS, STATUS_MESSAGES, STATUS_NAMES,
-                          Settings, check_rpm, initial_state, metrics_from_reductions,
-                          params_vector, static_maxima, table_arrays)
+                          Settings, check_rpm, dyte_nan, initial_state,
+                          metrics_from_reductions, params_vector, static_maxima, table_arrays)
 from .system import OVERRIDES, GearSystem, field_unit
 
 #: Units of the grid columns of a sweep result (metric units in METRIC_UNITS).
@@ -315,9 +315,7 @@ def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFra
 def assemble(labels: pd.DataFrame, metrics: dict, status: np.ndarray) -> pd.DataFrame:
     """The result table from its parts, without copying the metric columns (a
     column-wise concat; pandas copy-on-write keeps each array as its own block)."""
-    is_dyte = labels["model"].to_numpy() == "dyte"
-    for key in ("max_shaft_torque_pinion", "max_shaft_torque_gear"):
-        metrics[key][is_dyte] = np.nan
+    dyte_nan(metrics, labels["model"].to_numpy())
     codes = np.asarray(status, dtype=np.int64)  # the status codes are 0, 1, 2, 3
     tail = dict(metrics)
     tail["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS_NAMES.values()))
