@@ -8,6 +8,7 @@ stderr and exits with code 2, without a traceback.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 import time
@@ -196,11 +197,8 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
                   threads=threads, **spec.settings)
     bar, update = _progress_bar()
     t0 = time.perf_counter()
-    if bar is not None:
-        with bar:
-            df = continuation_sweep(spec.systems, spec.rpm, progress=update, **kwargs)
-    else:
-        df = continuation_sweep(spec.systems, spec.rpm, **kwargs)
+    with bar or contextlib.nullcontext():
+        df = continuation_sweep(spec.systems, spec.rpm, progress=update, **kwargs)
     wall = time.perf_counter() - t0
     jumps = df.attrs["jump_speeds"]
     meta = {"jump_speeds": jumps, "continuation": cont}
@@ -252,14 +250,10 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
 
     bar, update = _progress_bar()
     try:
-        if bar is not None:
-            with bar:
-                s = run_sweep(spec, out, threads=threads, scheduler=scheduler, resume=resume,
-                              progress=update, chunk_points=chunk_points, layout=layout,
-                              confirm=confirm)
-        else:
+        with bar or contextlib.nullcontext():
             s = run_sweep(spec, out, threads=threads, scheduler=scheduler, resume=resume,
-                          chunk_points=chunk_points, layout=layout, confirm=confirm)
+                          progress=update, chunk_points=chunk_points, layout=layout,
+                          confirm=confirm)
     except (KeyboardInterrupt, IncompleteSweep) as exc:
         staging = staging_dir(Path(out).absolute())
         done = len(list(staging.glob("part-*.parquet"))) if staging.is_dir() else 0

@@ -74,18 +74,6 @@ COEXIST_TOLERANCE = 1e-2
 BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
 
 
-def _table(grid, i: int):
-    """The pack.table_arrays tuple of grid row i, sliced from the concatenated tables."""
-    (km_all, xs_all, tab_off, tab_n, periods, interps, bp_all, bp_off, bp_n, eng_all,
-     eng_off, eng_n, eps_all) = grid.tables
-    tb = grid.table_of(i)
-    o, nt = tab_off[tb], tab_n[tb]
-    bo, eo, ne = bp_off[tb], eng_off[tb], eng_n[tb]
-    return (km_all[o:o + nt], xs_all[o:o + nt], float(periods[tb]), int(interps[tb]),
-            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
-            eng_all[2, eo:eo + ne], float(eps_all[tb]))
-
-
 @dataclasses.dataclass
 class _Row:
     index: int  # grid row
@@ -102,15 +90,20 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
     jumps: list[dict] = []
     hist_u: list[np.ndarray] = []  # reduced coordinates of the orbits of the current branch
     hist_r: list[float] = []
+    if len(rows) == 0:
+        return out_rows, jumps
+    # one line of the grid: one system variant, so the static state, the mesh table and
+    # the reduced coordinates (which do not depend on the speed) are the same for all rows
+    base = grid.y0(rows[0])
+    table = grid.table(rows[0])
+    ncyc = table_period_cycles(table[2])
+    red = reduction(grid.point_params(rows[0]), base)
+    speeds = grid.labels["rpm"].to_numpy()
     for i in rows:
         if stop is not None and stop.is_set():
             break
         p = grid.point_params(i)
-        base = grid.y0(i)
-        table = _table(grid, i)
-        ncyc = table_period_cycles(table[2])
-        red = reduction(p, base)
-        rpm = float(grid.labels["rpm"].iloc[i])
+        rpm = float(speeds[i])
         if branch == "none" or not out_rows:
             res = solve(p, table, settings, base, opts, guesses=[base], march_from=base,
                         accept=lambda r, mmax: mmax < 1.0, pool=pool, red=red)
@@ -186,7 +179,7 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
         if i in found or key in tried or not (up.out.converged and dn.out.converged):
             return
         tried.add(key)
-        p, base, table = grid.point_params(i), grid.y0(i), _table(grid, i)
+        p, base, table = grid.point_params(i), grid.y0(i), grid.table(i)
         red = reduction(p, base)
         guesses = [red.state(0.5 * (up.u + dn.u))]
         jac0 = None

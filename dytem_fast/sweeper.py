@@ -73,6 +73,18 @@ class Grid:
     def table_of(self, i: int) -> int:
         return int(self.vtable_id[self.variant[i]])
 
+    def table(self, i: int) -> tuple:
+        """The :func:`~dytem_fast.kernel.pack.table_arrays` tuple of point ``i``'s mesh,
+        sliced from the concatenated tables (as the kernel's block driver does)."""
+        (km_all, xs_all, tab_off, tab_n, periods, interps, bp_all, bp_off, bp_n, eng_all,
+         eng_off, eng_n, eps_all) = self.tables
+        tb = self.table_of(i)
+        o, nt = tab_off[tb], tab_n[tb]
+        bo, eo, ne = bp_off[tb], eng_off[tb], eng_n[tb]
+        return (km_all[o:o + nt], xs_all[o:o + nt], float(periods[tb]), int(interps[tb]),
+                bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
+                eng_all[2, eo:eo + ne], float(eps_all[tb]))
+
     @property
     def w0(self) -> np.ndarray:
         """(n,) static load of every point (N)."""
