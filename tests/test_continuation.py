@@ -292,3 +292,32 @@ def test_plot_shows_branches_stability_and_jumps(both):
     import matplotlib.pyplot as plt
 
     plt.close(ax.figure)
+
+
+def test_every_converged_row_is_a_closed_orbit_of_the_kernel(system_a, both):
+    """Independent of the shooting code (no PeriodMap, no reduced coordinates): one mesh
+    period of the kernel itself from each converged row's z(0) (``attrs["orbit_states"]``)
+    must come back to z(0). Tolerance: 1e-4 of the state's deviation from the static
+    state, per component group (angles, speeds, bearing displacements and speeds);
+    measured <= 2e-6 (Newton tolerance 1e-6 in the energy norm), while a 1 % error in one
+    speed of z(0) gives 1e-3 to 3e-2."""
+    s = Settings(start="shooting")
+    base = initial_state(system_a, Settings())
+    km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system_a.mesh)
+    states = both.attrs["orbit_states"]
+    conv = np.flatnonzero(both["converged"].to_numpy())
+    assert conv.size > 0
+    for i in conv[:: max(1, conv.size // 12)]:  # a dozen rows over both branches
+        rpm = float(both["rpm"].iloc[i])
+        p = params_vector(system_a, rpm, s)
+        z0 = np.ascontiguousarray(states[i])
+        red = np.zeros(K.N_RED)
+        st = K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, z0, 0, 1,
+                         s.points_per_cycle, 0, s.substeps, s.rtol, s.atol,
+                         s.max_step / p[K.P_FMESH], s.step_budget, 1, 1, red,
+                         np.zeros((0, K.N_HIST)))
+        assert st == K.OK
+        zT = red[K.R_Y_END:K.R_Y_END + 12]
+        for group in ([0, 2, 4, 6], [1, 3, 5, 7], [8, 10], [9, 11]):
+            scale = np.max(np.abs(z0[group] - base[group])) + 1e-300
+            assert np.max(np.abs(zT[group] - z0[group])) <= 1e-4 * scale, (rpm, group)

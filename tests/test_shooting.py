@@ -171,6 +171,30 @@ def test_dyte_shooting(presets):
     assert r.metrics["stable"] and r.metrics["floquet_max"] < 1
 
 
+def test_dyte_linear_multipliers_are_the_exact_ones(linear_a):
+    """DYTE, linear (constant stiffness, in contact): the gear pair alone is one
+    oscillator of mass m_e, stiffness k and damping c_m = 2 zeta sqrt(k m_e) in the mesh
+    deflection, so its multipliers are exp(lambda T) with lambda = -zeta w +- i w
+    sqrt(1 - zeta^2), w = sqrt(k / m_e) (MODEL.md section 10). The finite-difference
+    Jacobian's error is the perturbed runs' integration error over the step: measured
+    6e-5 at rtol 1e-6, 2e-5 at 1e-8, 2e-6 at 1e-10 (fd_step 1e-3). At rtol 1e-10 the
+    tolerance is 1e-5; a 1 % error in the mesh damping moves |mu| by 4e-3."""
+    s = linear_a
+    rpm = 9000.0
+    r = simulate(s, rpm, start="shooting", model="dyte", history=False, rtol=1e-10, atol=1e-15)
+    assert r.metrics["converged"]
+    k, me, zeta = s.mesh.mean_stiffness, s.mesh_mass, s.mesh_damping_ratio
+    w = math.sqrt(k / me)
+    lam = np.array([-zeta * w + 1j * w * math.sqrt(1 - zeta ** 2),
+                    -zeta * w - 1j * w * math.sqrt(1 - zeta ** 2)])
+    ref = np.exp(lam / s.mesh_frequency(rpm))
+    mu = r.orbit.multipliers
+    assert mu.size == 2
+    for z in ref:
+        assert np.min(np.abs(mu - z)) <= 1e-5
+    assert r.metrics["floquet_max"] == pytest.approx(abs(ref[0]), abs=1e-5)
+
+
 @pytest.mark.parametrize("options, key", [
     ({"tol": 0}, "shooting.tol"),
     ({"tol": float("nan")}, "shooting.tol"),

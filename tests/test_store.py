@@ -176,6 +176,27 @@ def test_broken_parts_are_detected_and_recomputed(tiny):
     same_rows(read_results(out), reference(tiny))
 
 
+def test_resume_removes_temporaries_and_foreign_parts_in_a_dataset(tiny):
+    """The dataset layout keeps the staging folder as the output, so what resume leaves
+    there is what readers see: a killed writer's temporary and a part of another chunking
+    (another run key, same chunk index) must be gone, the rest must be this run's parts."""
+    out = tiny.with_suffix(".parquet")
+    with pytest.raises(Interrupt):
+        run_sweep(tiny, chunk_points=4, threads=1, layout="dataset", progress=interrupt_after(9))
+    staging = store.staging_dir(out)
+    parts = sorted(staging.glob("part-*.parquet"))
+    chash = json.loads((staging / "_manifest.json").read_text())["content_hash"]
+    (staging / f".{parts[0].name}.a1b2.tmp").write_bytes(b"PAR1 junk")
+    foreign = staging / store.Plan(24, 3, chash).part_name(5)
+    foreign.write_bytes(parts[0].read_bytes())
+    run_sweep(tiny, threads=1, resume=True, layout="dataset")
+    assert out.is_dir()
+    names = sorted(p.name for p in out.iterdir())
+    plan = store.Plan(24, 4, chash)
+    assert names == sorted([plan.part_name(i) for i in range(6)] + ["_manifest.json"]), names
+    same_rows(read_results(out), reference(tiny))
+
+
 def test_changed_sweep_is_refused_for_resume(tiny, tmp_path):
     with pytest.raises(Interrupt):
         run_sweep(tiny, chunk_points=4, threads=1, progress=interrupt_after(5))
