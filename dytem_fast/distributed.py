@@ -29,12 +29,15 @@ import os
 import re
 import signal
 import threading
+import time
 from urllib.parse import urlparse
 
 from .errors import ValidationError
 
 #: mesh tables above this size are scattered once instead of embedded in every task
 SCATTER_TABLES_BYTES = 8 << 20
+#: how often the client looks for finished chunks (and for a Ctrl-C), s
+POLL_S = 0.02
 
 
 def parse_scheduler(scheduler: str) -> tuple[str, int | None]:
@@ -107,11 +110,23 @@ class Backend:
         return max(1, sum(per_host.values()))
 
     def close(self) -> None:
+        """Close the client, and the LocalCluster this backend started. Shutting down our own
+        cluster is quiet: a worker whose scheduler closes during its heartbeat logs a
+        traceback (harmless, and alarming after a Ctrl-C), so the parent's distributed
+        loggers are held at CRITICAL meanwhile (the workers' by :func:`_quiet_worker_logs`)."""
+        if self.cluster is None:
+            self.client.close()
+            return
+        parent = logging.getLogger("distributed")
+        level = parent.level
+        parent.setLevel(logging.CRITICAL)
         try:
             self.client.close()
         finally:
-            if self.cluster is not None:
+            try:
                 self.cluster.close()
+            finally:
+                parent.setLevel(level)
 
     # ---- the run
     def run(self, grid, plan, todo: list[int], *, threads: int | None, on_done) -> None:
@@ -155,28 +170,55 @@ class Backend:
             while len(futures) < window and submit_next():
                 pass
 
-        try:
-            fill()
-            for fut in ac:
-                i, _ = futures.pop(fut.key)
-                try:
-                    red, status = fut.result()
-                except Exception as exc:  # KilledWorker, or an error inside the task
-                    failures.append((i, exc))
-                else:
-                    on_done(i, red, status)
-                fut.release()
+        with _deferred_sigint() as interrupted:
+            try:
                 fill()
-        finally:
-            left = [f for _, f in futures.values()]
-            if left:
-                client.cancel(left)
+                while not ac.is_empty():
+                    if interrupted.is_set():
+                        raise KeyboardInterrupt
+                    batch = ac.next_batch(block=False)
+                    if not batch:
+                        time.sleep(POLL_S)
+                    for fut in batch:
+                        i, _ = futures.pop(fut.key)
+                        try:
+                            red, status = fut.result()
+                        except Exception as exc:  # KilledWorker, or an error inside the task
+                            failures.append((i, exc))
+                        else:
+                            on_done(i, red, status)
+                        fut.release()
+                        fill()
+            finally:
+                left = [f for _, f in futures.values()]
+                if left:
+                    client.cancel(left)
         if failures:
             i, exc = failures[0]
             rows = plan.rows(i)
             raise IncompleteSweep(f"{len(failures)} chunk(s) failed on the cluster; first: chunk {i} "
                                   f"(grid points {rows[0]}-{rows[-1]}): {type(exc).__name__}: {exc}. "
                                   "The other chunks are written; rerun with --resume to retry.")
+
+
+@contextlib.contextmanager
+def _deferred_sigint():
+    """Ctrl-C while chunks run: the handler only sets the event, and :meth:`Backend.run`
+    raises KeyboardInterrupt at its next poll. A KeyboardInterrupt raised inside one of
+    the client's blocking calls (``distributed.utils.sync``) makes its cancel callback
+    fail with a NameError traceback on the event loop (distributed 2026.11), and it could
+    interrupt the write of a part. Outside the main thread, or under a handler that is not
+    Python's default, nothing changes."""
+    event = threading.Event()
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield event
+        return
+    old = signal.signal(signal.SIGINT, lambda signum, frame: event.set())
+    try:
+        yield event
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 @contextlib.contextmanager
@@ -211,6 +253,7 @@ def connect(scheduler: str, timeout: float = 30.0) -> Backend:
                                    dashboard_address=":0", silence_logs=logging.ERROR)
         try:
             client = Client(cluster)
+            client.register_plugin(_quiet_worker_logs(), name="dytem-quiet-logs")
         except BaseException:
             cluster.close()
             raise
@@ -229,6 +272,20 @@ def connect(scheduler: str, timeout: float = 30.0) -> Backend:
 
 
 # -------------------------------------------------------------- on the worker
+def _quiet_worker_logs():
+    """A worker plugin for the processes of our own LocalCluster (also those the nanny
+    restarts): their distributed loggers report CRITICAL only. A task's error still comes
+    back through its future; what is silenced is the scheduler-gone-during-heartbeat
+    traceback of every shutdown. Workers of a user's cluster are left as they are."""
+    from distributed import WorkerPlugin
+
+    class QuietLogs(WorkerPlugin):
+        def setup(self, worker):
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+    return QuietLogs()
+
+
 def task_threads(requested: int | None, host_share: dict | None) -> int:
     """Threads for one task: ``requested``, else DYTEM_THREADS or NUMBA_NUM_THREADS from
     the worker's environment, else the worker's cores / the Dask threads on its host."""
