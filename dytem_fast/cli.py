@@ -193,7 +193,8 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
         raise typer.Exit(2)
     cont = spec.continuation
     kwargs = dict(vary=spec.vary, direction=cont["direction"], method=spec.methods,
-                  model=spec.models, middle=cont["middle"], shooting=cont["shooting"],
+                  model=spec.models, middle=cont["middle"], segments=cont["segments"],
+                  shooting=cont["shooting"],
                   threads=threads, **spec.settings)
     bar, update = _progress_bar()
     t0 = time.perf_counter()

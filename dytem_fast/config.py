@@ -18,7 +18,8 @@ Sweep file::
     [settings]                          # solver settings, as simulate()
     settle_cycles = 100
     # start = "shooting": periodic steady states (dytem_fast.continuation), with
-    # direction = "up" | "down" | "both" | "none", middle = true, and a
+    # direction = "up" | "down" | "both" | "none", middle = true, segments = 4
+    # (speed segments per branch run in parallel; default automatic), and a
     # [settings.shooting] table of dytem_fast.shooting.ShootingOptions (tol = 1e-6, ...)
     [[case]]                            # one or more systems
     name = "C"
@@ -50,7 +51,7 @@ SETTINGS_KEYS = ("method", "model", "start", "settle_cycles", "record_cycles", "
                  "solver", "rtol", "atol", "substeps", "max_step", "max_steps",
                  "locate_switches", "breakpoints")
 #: [settings] keys of continuation sweeps by shooting (issue 7, dytem_fast.continuation)
-CONTINUATION_KEYS = ("direction", "middle", "shooting")
+CONTINUATION_KEYS = ("direction", "middle", "segments", "shooting")
 #: the grid-size limit above which the CLI asks for --yes
 MAX_POINTS_WITHOUT_CONFIRMATION = 100_000
 #: grids above this are refused (the flattened grid needs ~0.5 kB a point)
@@ -237,7 +238,7 @@ class SweepSpec:
     rpm: np.ndarray
     vary: dict
     settings: dict = field(default_factory=dict)
-    #: issue 7: {"direction", "middle", "shooting"} of a sweep by shooting (settings.start
+    #: issue 7: {"direction", "middle", "segments", "shooting"} of a sweep by shooting (settings.start
     #: = "shooting"), run by dytem_fast.continuation.continuation_sweep; None otherwise
     continuation: dict | None = None
 
@@ -419,7 +420,7 @@ def _some_values(vals: list) -> list:
 
 def _continuation_settings(settings: dict) -> dict | None:
     """The continuation part of a sweep file's [settings] (issue 7), validated: None for a
-    time-marching sweep; else {"direction", "middle", "shooting"} (``start = "shooting"``
+    time-marching sweep; else {"direction", "middle", "segments", "shooting"} (``start = "shooting"``
     without a direction: every speed shot on its own, direction "none")."""
     from .continuation import DIRECTIONS
     from .shooting import ShootingOptions
@@ -443,4 +444,7 @@ def _continuation_settings(settings: dict) -> dict | None:
         ShootingOptions.from_any(shooting)
     except ValidationError as exc:
         raise ValidationError(f"settings.{exc.key}", exc.value, exc.rule) from None
-    return {"direction": direction, "middle": middle, "shooting": dict(shooting)}
+    segments = settings.get("segments")
+    if segments is not None and (isinstance(segments, bool) or not isinstance(segments, int) or segments < 1):
+        raise ValidationError("settings.segments", segments, "must be a whole number >= 1 (leave it out: automatic)")
+    return {"direction": direction, "middle": middle, "segments": segments, "shooting": dict(shooting)}

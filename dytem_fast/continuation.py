@@ -41,8 +41,17 @@ Parallelism: the lines and the directions are independent tasks on a pool of Pyt
 threads calling the nogil kernel (as :func:`dytem_fast.sweeper.run_grid`); a task is
 sequential along speed, and the n runs of each finite-difference Jacobian go to a
 shared pool, so that a sweep of fewer lines than cores (or whose last line runs alone)
-still uses every core. Each task writes only its own result slots and every solve is a
-deterministic function of its inputs, so the table does not depend on the thread count.
+still uses every core. A sweep of few lines is also cut into *speed segments*
+(``segments``; automatic: until there are ``SEGMENT_TASKS`` tasks, at least
+``MIN_SEGMENT`` speeds each), every segment a task from its own fresh start. The
+segments of a branch are then joined in sweep order: segment k is continued from the
+end of the joined branch before it until it meets one of its own stable orbits (one
+solve where the fresh start found the branch's orbit), and is recomputed by
+continuation where it never does (a fresh start inside a hysteresis band may land on
+the other branch), so the joined branch is the one a single sequential sweep follows
+(its rows equal to the Newton tolerance). The segmentation depends on the grid only,
+each task writes only its own result slots and every solve is a deterministic function
+of its inputs, so the table does not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -72,6 +81,12 @@ JUMP_TOLERANCE = 0.05
 #: their max or min mesh force differ by more than this fraction of W0.
 COEXIST_TOLERANCE = 1e-2
 BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
+#: speed segments: a branch is cut into segments, run in parallel, until the sweep has
+#: about this many tasks (so that 16 cores have work even for one line)...
+SEGMENT_TASKS = 16
+#: ... with at least this many speeds in a segment (a segment's fresh start costs a
+#: time march from the static state; joining costs one solve)
+MIN_SEGMENT = 24
 
 
 @dataclasses.dataclass
@@ -83,15 +98,38 @@ class _Row:
     u: np.ndarray | None = None
 
 
+@dataclasses.dataclass
+class _Tail:
+    """What continuation carries from one speed to the next: the last row and the
+    reduced coordinates and speeds of the (up to two) last orbits of the current branch."""
+    prev: _Row | None = None
+    hist_u: list = dataclasses.field(default_factory=list)
+    hist_r: list = dataclasses.field(default_factory=list)
+
+
+def _same_orbit(a: _Row, b: _Row) -> bool:
+    """Two rows of one grid point are the same stable periodic orbit."""
+    return bool(a.out.converged and b.out.converged and a.out.stable and b.out.stable
+                and a.u is not None and b.u is not None
+                and float(np.linalg.norm(a.u - b.u)) <= COEXIST_TOLERANCE)
+
+
 def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: ShootingOptions,
-            stop: threading.Event | None, tick, pool=None) -> tuple[list[_Row], list[dict]]:
-    """Sweep grid rows ``rows`` (already in sweep order) as one branch."""
+            stop: threading.Event | None, tick, pool=None, tail: _Tail | None = None,
+            rejoin: dict | None = None) -> tuple[list[_Row], list[dict], _Tail, int | None]:
+    """Sweep grid rows ``rows`` (already in sweep order) as one branch, continuing from
+    ``tail`` (a fresh start from the static state without one). Returns the rows, the
+    jumps, the tail after the last row and, with ``rejoin`` (grid row -> the row another
+    run computed there), the grid row where the branch met that run's orbit (the run
+    stops there; that row is not among those returned) or None."""
     out_rows: list[_Row] = []
     jumps: list[dict] = []
-    hist_u: list[np.ndarray] = []  # reduced coordinates of the orbits of the current branch
-    hist_r: list[float] = []
+    tail = _Tail() if tail is None else tail
+    prev0 = tail.prev
+    hist_u: list[np.ndarray] = list(tail.hist_u)  # reduced coordinates of the branch's orbits
+    hist_r: list[float] = list(tail.hist_r)
     if len(rows) == 0:
-        return out_rows, jumps
+        return out_rows, jumps, tail, None
     # one line of the grid: one system variant, so the static state, the mesh table and
     # the reduced coordinates (which do not depend on the speed) are the same for all rows
     base = grid.y0(rows[0])
@@ -104,12 +142,12 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
             break
         p = grid.point_params(i)
         rpm = float(speeds[i])
-        if branch == "none" or not out_rows:
+        prev = out_rows[-1] if out_rows else prev0
+        if branch == "none" or prev is None:
             res = solve(p, table, settings, base, opts, guesses=[base], march_from=base,
                         accept=lambda r, mmax: mmax < 1.0, pool=pool, red=red)
             row = _Row(int(i), branch, res, False, red.coords(res.end_state))
         else:
-            prev = out_rows[-1]
             guesses_u = []
             if len(hist_u) >= 2:
                 f = (rpm - hist_r[-1]) / (hist_r[-1] - hist_r[-2])
@@ -143,6 +181,8 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
                 jumps.append({"row": prev.index, "to_row": int(i), "branch": branch,
                               "rpm": float(grid.labels["rpm"].iloc[prev.index]), "to_rpm": rpm})
                 hist_u, hist_r = [], []
+        if rejoin is not None and int(i) in rejoin and _same_orbit(row, rejoin[int(i)]):
+            return out_rows, jumps, _Tail(prev, hist_u, hist_r), int(i)
         out_rows.append(row)
         if row.out.converged and row.out.stable:
             hist_u.append(row.u)
@@ -151,7 +191,51 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
         else:
             hist_u, hist_r = [], []
         tick()
-    return out_rows, jumps
+    return out_rows, jumps, _Tail(out_rows[-1] if out_rows else prev0, hist_u, hist_r), None
+
+
+def _segments(n_tasks: int, n_rpm: int, segments: int | None) -> int:
+    """Speed segments per branch: ``segments``, or (None) enough for SEGMENT_TASKS tasks
+    with at least MIN_SEGMENT speeds each. A function of the grid only, never of the
+    thread count, so that the table does not depend on it."""
+    if segments is not None:
+        return max(1, min(int(segments), n_rpm))
+    return max(1, min(math.ceil(SEGMENT_TASKS / max(1, n_tasks)), n_rpm // MIN_SEGMENT))
+
+
+def _join(grid, parts: list, direction: str, settings: Settings, opts: ShootingOptions,
+          stop: threading.Event | None, pool=None) -> tuple[list[_Row], list[dict], int]:
+    """Join the speed segments of one branch, run in parallel each from its own fresh
+    start, into the branch one sequential sweep gives: segment k is continued from the
+    tail of the joined segments before it until it meets one of its own stable orbits
+    (usually at its first speed: one extra solve), and its rows from there on are kept;
+    where it never meets them (the fresh start landed on the other branch of a
+    hysteresis) the whole segment is recomputed by continuation. Returns the rows, the
+    jumps and the number of rows recomputed."""
+    rows, jumps, tail, _ = parts[0][1]
+    rows, jumps = list(rows), list(jumps)
+    redone = 0
+    for seg_rows, (old_rows, old_jumps, old_tail, _) in parts[1:]:
+        if direction == "none" or (stop is not None and stop.is_set()):
+            rows += old_rows
+            jumps += old_jumps
+            tail = old_tail
+            continue
+        by_index = {r.index: r for r in old_rows}
+        new_rows, new_jumps, new_tail, met = _branch(grid, seg_rows, direction, settings, opts,
+                                                     stop, lambda: None, pool, tail, by_index)
+        redone += len(new_rows) + (met is not None)
+        rows += new_rows
+        jumps += new_jumps
+        if met is None:
+            tail = new_tail
+            continue
+        k = next(n for n, r in enumerate(old_rows) if r.index == met)
+        rows += old_rows[k:]
+        kept = {r.index for r in old_rows[k:]}
+        jumps += [j for j in old_jumps if j["row"] in kept]
+        tail = old_tail
+    return rows, jumps, redone
 
 
 def _distinct(a: _Row, b: _Row, w0: float) -> bool:
@@ -225,7 +309,7 @@ def _parallel(fn, items: list, threads: int) -> list:
 
 def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", method="ste",
                        model="dytem", middle: bool = True, shooting: dict | None = None,
-                       threads: int | None = None,
+                       threads: int | None = None, segments: int | None = None,
                        progress: Callable[[int, int], None] | None = None,
                        stop: threading.Event | None = None, **settings) -> pd.DataFrame:
     """Sweep ``systems`` x ``vary`` x ``rpm`` by shooting, continuing along speed.
@@ -235,7 +319,9 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     ``"down"``). direction: ``"up"``, ``"down"``, ``"both"`` or ``"none"`` (module
     docstring). middle: with ``"both"``, also seek the unstable middle orbit where the
     branches coexist. shooting: :class:`dytem_fast.shooting.ShootingOptions` as a
-    mapping. threads: worker threads (default all cores). settings: the run settings of
+    mapping. threads: worker threads (default all cores). segments: speed segments per
+    branch, run in parallel and joined (module docstring, "Parallelism"); None: automatic
+    (a function of the grid, not of ``threads``). settings: the run settings of
     :func:`dytem_fast.simulate` (``record_cycles``: the recording window from each
     orbit; ``settle_cycles``: the fallback time march; ``start`` must be "shooting" if
     given).
@@ -253,7 +339,8 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     ended at ``rpm`` (its last speed) and the next speed ``to_rpm`` landed on another
     solution (a jump at a fold), or on no periodic orbit at all (``to_converged`` False:
     e.g. a torus born where a complex pair of multipliers leaves the unit circle). ``attrs["units"]`` maps
-    every column to its unit.
+    every column to its unit. ``attrs["segments"]``: ``{"per_branch", "joining_solves"}``
+    (solves spent joining the segments).
     """
     if direction not in DIRECTIONS:
         raise ValidationError("direction", direction, f"must be one of {', '.join(DIRECTIONS)}")
@@ -272,17 +359,24 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     threads = default_threads() if threads is None else int(threads)
     if threads < 1:
         raise ValidationError("threads", threads, "must be >= 1")
+    if segments is not None and (isinstance(segments, bool) or not isinstance(segments, (int, np.integer))
+                                 or segments < 1):
+        raise ValidationError("segments", segments, "must be a whole number >= 1 (or None: automatic)")
 
     n_rpm = int(np.atleast_1d(np.asarray(rpm, dtype=float)).size)
     n_lines = grid.size // n_rpm
     speeds = grid.labels["rpm"].to_numpy()
     dirs = {"both": ["up", "down"]}.get(direction, [direction])
-    tasks = []
+    branches = []  # (direction, grid rows in sweep order)
     for line in range(n_lines):
         rows = np.arange(line * n_rpm, (line + 1) * n_rpm)
         asc = rows[np.argsort(speeds[rows], kind="stable")]
         for d in dirs:
-            tasks.append((d, asc[::-1] if d == "down" else asc))
+            branches.append((d, asc[::-1] if d == "down" else asc))
+    n_seg = _segments(len(branches), n_rpm, segments)
+    tasks = []  # (direction, rows of one speed segment)
+    for d, rows in branches:
+        tasks.extend((d, seg) for seg in np.array_split(rows, n_seg))
     # costliest first (the kernel's cost model), so no core idles at the end
     cost = grid.cost()
     order = sorted(range(len(tasks)), key=lambda t: -float(cost[tasks[t][1]].sum()))
@@ -303,13 +397,23 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     if progress:
         progress(0, total)
     results = dict(zip(order, _parallel(work, order, threads)))
-    results = [results[t] for t in range(len(tasks))]
+    segs = [[(tasks[t][1], results[t]) for t in range(b * n_seg, (b + 1) * n_seg)]
+            for b in range(len(branches))]
+
+    def join(b, pool):
+        return _join(grid, segs[b], branches[b][0], run_set, opts, stop, pool)
 
     rows: list[_Row] = []
     jumps_raw: list[dict] = []
-    for res in results:
+    redone = 0
+    if n_seg > 1:
+        joined = _parallel(join, list(range(len(branches))), threads)
+    else:
+        joined = [(seg[0][1][0], seg[0][1][1], 0) for seg in segs]
+    for res in joined:
         rows.extend(res[0])
         jumps_raw.extend(res[1])
+        redone += res[2]
     coexist = np.zeros(grid.size, bool)
     middles: list[_Row] = []
     if direction == "both":
@@ -331,7 +435,9 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
                 middles.extend(f)
     rows.extend(middles)
     rows.sort(key=lambda r: (r.index, BRANCH_ORDER[r.branch]))
-    return _frame(grid, rows, coexist, jumps_raw)
+    df = _frame(grid, rows, coexist, jumps_raw)
+    df.attrs["segments"] = {"per_branch": n_seg, "joining_solves": redone}
+    return df
 
 
 def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -> pd.DataFrame:

@@ -364,7 +364,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
           max_step: float = 0.25, max_steps: int | None = None, locate_switches: bool = True,
           breakpoints: bool = True, threads: int | None = None, block_size: int | None = None,
           progress: Callable[[int, int], None] | None = None, direction: str | None = None,
-          middle: bool = True, shooting: dict | None = None) -> pd.DataFrame:
+          middle: bool = True, shooting: dict | None = None,
+          segments: int | None = None) -> pd.DataFrame:
     """Run a grid of operating points in parallel and return one row per point.
 
     systems: a :class:`GearSystem` or a mapping name -> system.
@@ -378,8 +379,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
     threads: worker threads (default: all cores available to the process).
     progress: callable ``(points_done, points_total)`` called as blocks finish.
     start="shooting" or a ``direction`` ("up", "down", "both", "none"): periodic steady
-      states by shooting, continued along speed, with ``middle`` and the ``shooting``
-      options: :func:`dytem_fast.continuation.continuation_sweep` (its columns and rows).
+      states by shooting, continued along speed, with ``middle``, ``segments`` and the
+      ``shooting`` options: :func:`dytem_fast.continuation.continuation_sweep` (its columns and rows).
 
     Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
     ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), ``status`` and
@@ -392,7 +393,7 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
         return continuation_sweep(
             systems, rpm, vary=vary, direction="none" if direction is None else direction,
             method=method, model=model, middle=middle, shooting=shooting, threads=threads,
-            progress=progress, start="shooting" if start == "steady" else start,
+            segments=segments, progress=progress, start="shooting" if start == "steady" else start,
             settle_cycles=settle_cycles, record_cycles=record_cycles,
             points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
             substeps=substeps, max_step=max_step, max_steps=max_steps,

@@ -143,12 +143,35 @@ def test_results_do_not_depend_on_the_thread_count(presets):
     """DYTE (cheap: 2 reduced coordinates) across its jump, both directions and the
     middle orbit: bit-for-bit identical tables on 1 and 3 threads."""
     rpm = np.arange(9400.0, 10201.0, 200.0)
-    a = continuation_sweep(presets["A"], rpm, direction="both", model="dyte", threads=1)
-    b = continuation_sweep(presets["A"], rpm, direction="both", model="dyte", threads=3)
-    assert a["coexisting"].any()
+    a = continuation_sweep(presets["A"], rpm, direction="both", model="dyte", threads=1,
+                           segments=2)
+    b = continuation_sweep(presets["A"], rpm, direction="both", model="dyte", threads=3,
+                           segments=2)
+    assert a["coexisting"].any() and a.attrs["segments"] == b.attrs["segments"]
     pd.testing.assert_frame_equal(a, b, check_exact=True)
     np.testing.assert_array_equal(a.attrs["orbit_states"], b.attrs["orbit_states"])
     assert a.attrs["jump_speeds"] == b.attrs["jump_speeds"]
+
+
+def test_speed_segments_join_into_the_sequential_branches(system_a, both):
+    """Three speed segments per branch, each from its own fresh start, joined: the same
+    branches, jumps, coexistence and stability as the sequential sweep, and rows equal
+    to the shooting tolerance (1e-6 in energy units, ~1e-6 relative in the dynamic
+    factors; measured 2e-8). A fresh start inside the hysteresis band lands on the other
+    branch, so joining must recompute a segment: more solves than one per boundary."""
+    seg = continuation_sweep(system_a, RPM, direction="both", threads=2, segments=3)
+    boundaries = 2 * (3 - 1)
+    assert seg.attrs["segments"]["per_branch"] == 3
+    assert seg.attrs["segments"]["joining_solves"] > boundaries
+    for col in ("branch", "rpm", "jump", "coexisting", "converged"):
+        assert seg[col].tolist() == both[col].tolist(), col
+    assert seg["stable"].fillna(False).tolist() == both["stable"].fillna(False).tolist()
+    assert seg["stable"].isna().tolist() == both["stable"].isna().tolist()
+    for col in ("df_pinion", "df_gear", "max_mesh_force", "dte_pp", "max_bearing_force_pinion"):
+        np.testing.assert_allclose(seg[col], both[col], rtol=1e-5, err_msg=col)
+    key = [(j["branch"], j["rpm"], j["to_rpm"]) for j in both.attrs["jump_speeds"]]
+    assert [(j["branch"], j["rpm"], j["to_rpm"]) for j in seg.attrs["jump_speeds"]] == key
+    assert both.attrs["segments"] == {"per_branch": 1, "joining_solves": 0}
 
 
 def test_single_directions_and_none(presets):
@@ -170,6 +193,8 @@ def test_single_directions_and_none(presets):
     ({"middle": "yes"}, "middle"),
     ({"shooting": {"tol": -1}}, "shooting.tol"),
     ({"threads": 0}, "threads"),
+    ({"segments": 0}, "segments"),
+    ({"segments": 1.5}, "segments"),
     ({"settle_cycle": 10}, "settle_cycle"),
     ({"record_cycles": 0}, "record_cycles"),
 ])
@@ -209,7 +234,11 @@ def test_sweep_file_settings(shooting_sweep, tmp_path):
 
     path, _ = shooting_sweep
     spec = load_sweep(path)
-    assert spec.continuation == {"direction": "both", "middle": True, "shooting": {"tol": 1e-7}}
+    assert spec.continuation == {"direction": "both", "middle": True, "segments": None,
+                                 "shooting": {"tol": 1e-7}}
+    seg = path.read_text().replace('direction = "both"\n', 'direction = "both"\nsegments = 3\n')
+    (tmp_path / "seg.toml").write_text(seg)
+    assert load_sweep(tmp_path / "seg.toml").continuation["segments"] == 3
     assert spec.settings["start"] == "shooting" and "direction" not in spec.settings
     # start = "shooting" alone: every speed on its own
     alone = path.read_text().replace('direction = "both"\n', "")
@@ -225,6 +254,8 @@ def test_sweep_file_settings(shooting_sweep, tmp_path):
 @pytest.mark.parametrize("old, new, key", [
     ('direction = "both"', 'direction = "sideways"', "settings.direction"),
     ('direction = "both"', "middle = 1", "settings.middle"),
+    ('direction = "both"', "segments = 0", "settings.segments"),
+    ('direction = "both"', "segments = 2.5", "settings.segments"),
     ("tol = 1e-7", "tol = -1.0", "settings.shooting.tol"),
     ("tol = 1e-7", "tolerance = 1e-7", "settings.shooting.tolerance"),
     ('start = "shooting"', 'start = "steady"', "settings.direction"),
