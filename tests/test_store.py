@@ -262,7 +262,9 @@ def test_estimate_is_in_the_right_range(tmp_path):
     t0 = time.perf_counter()
     run_grid(store.grid_of(spec), threads=1)
     wall = time.perf_counter() - t0
-    assert wall / 4 < est.seconds < wall * 4
+    # the estimate is for planning (it is printed before a long run): within a factor 8,
+    # wide enough for a loaded CI machine, narrow enough to catch a wrong cost model
+    assert wall / 8 < est.seconds < wall * 8
 
 
 def test_bad_arguments(tiny):
