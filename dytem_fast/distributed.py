@@ -273,17 +273,24 @@ def connect(scheduler: str, timeout: float = 30.0) -> Backend:
 
 # -------------------------------------------------------------- on the worker
 def _quiet_worker_logs():
-    """A worker plugin for the processes of our own LocalCluster (also those the nanny
-    restarts): their distributed loggers report CRITICAL only. A task's error still comes
-    back through its future; what is silenced is the scheduler-gone-during-heartbeat
-    traceback of every shutdown. Workers of a user's cluster are left as they are."""
+    """A worker plugin for the processes of our own LocalCluster, also those the nanny
+    starts later (after a worker was lost): their distributed loggers report CRITICAL
+    only, and they ignore SIGINT. A task's error still comes back through its future;
+    what is silenced is the scheduler-gone-during-heartbeat traceback of every shutdown.
+    Ctrl-C in a terminal signals the whole process group, and only the client should
+    stop (it closes the cluster): the first workers inherit SIGINT ignored
+    (:func:`_workers_ignore_sigint`), a later one is set so here (the plugin runs on the
+    worker's event loop, in its main thread). Workers of a user's cluster are left as
+    they are."""
     from distributed import WorkerPlugin
 
-    class QuietLogs(WorkerPlugin):
+    class LocalWorker(WorkerPlugin):
         def setup(self, worker):
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-    return QuietLogs()
+    return LocalWorker()
 
 
 def task_threads(requested: int | None, host_share: dict | None) -> int:

@@ -167,3 +167,64 @@ def test_ctrl_c_of_a_local_cluster_sweep(tmp_path):
     assert "Traceback" not in err and "--resume" in err
     parts = list(staging.glob("part-*.parquet"))
     assert 2 <= len(parts) < 24 and all(store._part_meta(p) is not None for p in parts)
+
+
+def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
+    """A worker the nanny starts during the run (after one was lost) ignores SIGINT too
+    (read from /proc/PID/status), and Ctrl-C of the process group then stops the client
+    without tracebacks from any worker."""
+    import subprocess
+    import sys
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    if not os.path.exists("/proc/self/status"):
+        pytest.skip("needs /proc to read a process's ignored signals")
+    # ~20 s of work on 2 workers, so that a restarted worker (spawn, imports, cache load:
+    # 1-3 s) joins long before the end; the test interrupts it as soon as it has
+    path = write_sweep(tmp_path, settle=400, template=TINY.replace("num = 6", "num = 48"))
+    staging = store.staging_dir(path.with_suffix(".parquet"))
+    cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--scheduler", "local:2",
+           "--chunk-points", "4"]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    me = psutil.Process(proc.pid)
+
+    def workers():
+        found = set()
+        for c in me.children(recursive=True):
+            try:
+                line = " ".join(c.cmdline())
+            except psutil.Error:
+                continue
+            if "spawn_main" in line and "resource_tracker" not in line:
+                found.add(c.pid)
+        return found
+
+    def ignores_sigint(pid):
+        try:
+            with open(f"/proc/{pid}/status") as fh:
+                mask = next(int(x.split()[1], 16) for x in fh if x.startswith("SigIgn:"))
+        except (OSError, StopIteration):
+            return False
+        return bool(mask & (1 << (signal.SIGINT - 1)))
+
+    def wait(cond, what):
+        deadline = time.monotonic() + 60
+        while not cond():
+            assert proc.poll() is None, f"the sweep ended before {what}"
+            assert time.monotonic() < deadline, f"no {what} within 60 s"
+            time.sleep(0.01)
+
+    wait(lambda: len(list(staging.glob("part-*.parquet"))) >= 1, "the first part")
+    first = workers()
+    assert len(first) == 2 and all(ignores_sigint(p) for p in first), first
+    os.kill(min(first), signal.SIGKILL)
+    wait(lambda: any(ignores_sigint(p) for p in workers() - first), "restarted worker ignoring SIGINT")
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err and "--resume" in err
+    parts = list(staging.glob("part-*.parquet"))
+    assert len(parts) < 48 and all(store._part_meta(p) is not None for p in parts)

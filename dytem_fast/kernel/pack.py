@@ -69,7 +69,9 @@ METRIC_DOC = {
     "separation_fraction": "share of output points in separation (regime 2)",
     "backside_fraction": "share of output points in back-side contact (regime 3)",
     "regime_switches": "regime changes between successive output points in the window",
-    "settled": "max and min mesh force of the window within 1 % of W0 of the window before",
+    "settled": "max and min mesh force of the window within 1 % of W0 of the window before "
+               "(a slowly decaying transient can pass: it does not bound the distance from "
+               "the steady state)",
     "settle_change": "largest change of max/min mesh force between the two windows, / W0",
     "steps": "accepted steps (whole run)", "rejected_steps": "rejected steps (whole run)",
     "rhs_evals": "right-hand-side evaluations (whole run)",
