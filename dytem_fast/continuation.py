@@ -42,12 +42,13 @@ threads calling the nogil kernel (as :func:`dytem_fast.sweeper.run_grid`); a tas
 sequential along speed, and the n runs of each finite-difference Jacobian go to a
 shared pool, so that a sweep of fewer lines than cores (or whose last line runs alone)
 still uses every core. A sweep of few lines is also cut into *speed segments*
-(``segments``; automatic: until there are ``SEGMENT_TASKS`` tasks, at least
-``MIN_SEGMENT`` speeds each), every segment a task from its own fresh start. The
+(``segments``; automatic, for fewer than ``SEGMENT_MAX_BRANCHES`` branches: until there
+are ``SEGMENT_TASKS`` tasks, at least ``MIN_SEGMENT`` speeds each), every segment a task from its own fresh start. The
 segments of a branch are then joined in sweep order: segment k is continued from the
-end of the joined branch before it until it meets one of its own stable orbits (one
-solve where the fresh start found the branch's orbit), and is recomputed by
-continuation where it never does (a fresh start inside a hysteresis band may land on
+end of the joined branch before it until it meets its own run in the same
+continuation state (the same orbit, reached from the same history: two solves where the
+fresh start found the branch's orbit), and is recomputed by continuation where it never
+does (a fresh start inside a hysteresis band may land on
 the other branch), so the joined branch is the one a single sequential sweep follows
 (its rows equal to the Newton tolerance). The segmentation depends on the grid only,
 each task writes only its own result slots and every solve is a deterministic function
@@ -82,11 +83,16 @@ JUMP_TOLERANCE = 0.05
 COEXIST_TOLERANCE = 1e-2
 BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
 #: speed segments: a branch is cut into segments, run in parallel, until the sweep has
-#: about this many tasks (so that 16 cores have work even for one line)...
-SEGMENT_TASKS = 16
+#: at least this many tasks (so that 8 cores have work even for one line)...
+SEGMENT_TASKS = 8
+#: ... but only in sweeps of fewer branches than this (more already give a few cores
+#: work, and where there are few cores segments only cost: their fresh starts, and the
+#: joins that recompute a segment that landed on the other branch; the paper sweep's 6
+#: branches in 2 segments each took 5 % (up) and 25 % (down) longer on 2 threads)...
+SEGMENT_MAX_BRANCHES = 4
 #: ... with at least this many speeds in a segment (a segment's fresh start costs a
-#: time march from the static state; joining costs one solve)
-MIN_SEGMENT = 24
+#: time march from the static state; joining costs two solves or more)
+MIN_SEGMENT = 32
 
 
 @dataclasses.dataclass
@@ -96,6 +102,10 @@ class _Row:
     out: Outcome
     jump: bool = False
     u: np.ndarray | None = None
+    #: the continuation state after this row: speeds and reduced coordinates of the
+    #: (up to two) last stable orbits of the branch (what the next speed starts from)
+    hist_r: tuple = ()
+    hist_u: tuple = ()
 
 
 @dataclasses.dataclass
@@ -114,14 +124,26 @@ def _same_orbit(a: _Row, b: _Row) -> bool:
                 and float(np.linalg.norm(a.u - b.u)) <= COEXIST_TOLERANCE)
 
 
+def _same_state(a: _Row, b: _Row) -> bool:
+    """Two runs through one grid point carry on from there alike: the same stable orbit
+    and the same continuation history (speeds and orbits), so that the rows one of them
+    computed after it are those the other would compute (to the Newton tolerance). The
+    same orbit alone is not enough: a fresh start's second speed is continued from one
+    orbit only, with no distance test, and would hide a jump there."""
+    return bool(_same_orbit(a, b) and a.hist_r == b.hist_r
+                and all(float(np.linalg.norm(x - y)) <= COEXIST_TOLERANCE
+                        for x, y in zip(a.hist_u, b.hist_u)))
+
+
 def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: ShootingOptions,
             stop: threading.Event | None, tick, pool=None, tail: _Tail | None = None,
             rejoin: dict | None = None) -> tuple[list[_Row], list[dict], _Tail, int | None]:
     """Sweep grid rows ``rows`` (already in sweep order) as one branch, continuing from
     ``tail`` (a fresh start from the static state without one). Returns the rows, the
     jumps, the tail after the last row and, with ``rejoin`` (grid row -> the row another
-    run computed there), the grid row where the branch met that run's orbit (the run
-    stops there; that row is not among those returned) or None."""
+    run computed there), the grid row where the branch met that run in the same
+    continuation state (:func:`_same_state`; the run stops there, that row is not among
+    those returned) or None."""
     out_rows: list[_Row] = []
     jumps: list[dict] = []
     tail = _Tail() if tail is None else tail
@@ -181,25 +203,29 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
                 jumps.append({"row": prev.index, "to_row": int(i), "branch": branch,
                               "rpm": float(grid.labels["rpm"].iloc[prev.index]), "to_rpm": rpm})
                 hist_u, hist_r = [], []
-        if rejoin is not None and int(i) in rejoin and _same_orbit(row, rejoin[int(i)]):
-            return out_rows, jumps, _Tail(prev, hist_u, hist_r), int(i)
-        out_rows.append(row)
         if row.out.converged and row.out.stable:
             hist_u.append(row.u)
             hist_r.append(rpm)
             hist_u, hist_r = hist_u[-2:], hist_r[-2:]
         else:
             hist_u, hist_r = [], []
+        row.hist_r, row.hist_u = tuple(hist_r), tuple(hist_u)
+        if rejoin is not None and int(i) in rejoin and _same_state(row, rejoin[int(i)]):
+            return out_rows, jumps, _Tail(prev, hist_u, hist_r), int(i)
+        out_rows.append(row)
         tick()
     return out_rows, jumps, _Tail(out_rows[-1] if out_rows else prev0, hist_u, hist_r), None
 
 
 def _segments(n_tasks: int, n_rpm: int, segments: int | None) -> int:
-    """Speed segments per branch: ``segments``, or (None) enough for SEGMENT_TASKS tasks
-    with at least MIN_SEGMENT speeds each. A function of the grid only, never of the
+    """Speed segments per branch: ``segments``, or (None) for fewer than
+    SEGMENT_MAX_BRANCHES branches enough for SEGMENT_TASKS tasks with at least
+    MIN_SEGMENT speeds each. A function of the grid only, never of the
     thread count, so that the table does not depend on it."""
     if segments is not None:
         return max(1, min(int(segments), n_rpm))
+    if n_tasks >= SEGMENT_MAX_BRANCHES:
+        return 1
     return max(1, min(math.ceil(SEGMENT_TASKS / max(1, n_tasks)), n_rpm // MIN_SEGMENT))
 
 
@@ -207,20 +233,22 @@ def _join(grid, parts: list, direction: str, settings: Settings, opts: ShootingO
           stop: threading.Event | None, pool=None) -> tuple[list[_Row], list[dict], int]:
     """Join the speed segments of one branch, run in parallel each from its own fresh
     start, into the branch one sequential sweep gives: segment k is continued from the
-    tail of the joined segments before it until it meets one of its own stable orbits
-    (usually at its first speed: one extra solve), and its rows from there on are kept;
-    where it never meets them (the fresh start landed on the other branch of a
-    hysteresis) the whole segment is recomputed by continuation. Returns the rows, the
-    jumps and the number of rows recomputed."""
+    tail of the joined segments before it until it meets its own run in the same
+    continuation state (:func:`_same_state`: usually at its second speed, two extra
+    solves), and its rows from there on are kept; where it never meets them (the fresh
+    start landed on the other branch of a hysteresis) the whole segment is recomputed
+    by continuation. With ``stop`` set, the joined part so far is returned. Returns the
+    rows, the jumps and the number of solves spent joining."""
     rows, jumps, tail, _ = parts[0][1]
     rows, jumps = list(rows), list(jumps)
     redone = 0
     for seg_rows, (old_rows, old_jumps, old_tail, _) in parts[1:]:
-        if direction == "none" or (stop is not None and stop.is_set()):
+        if direction == "none":  # every speed on its own: nothing to join
             rows += old_rows
             jumps += old_jumps
-            tail = old_tail
             continue
+        if stop is not None and stop.is_set():
+            break
         by_index = {r.index: r for r in old_rows}
         new_rows, new_jumps, new_tail, met = _branch(grid, seg_rows, direction, settings, opts,
                                                      stop, lambda: None, pool, tail, by_index)

@@ -170,24 +170,29 @@ class Backend:
             while len(futures) < window and submit_next():
                 pass
 
+        def take(fut) -> None:
+            i, _ = futures.pop(fut.key)
+            try:
+                red, status = fut.result()
+            except Exception as exc:  # KilledWorker, or an error inside the task
+                failures.append((i, exc))
+            else:
+                on_done(i, red, status)
+            fut.release()
+
         with _deferred_sigint() as interrupted:
             try:
                 fill()
                 while not ac.is_empty():
                     if interrupted.is_set():
+                        for fut in ac.next_batch(block=False):  # finished chunks are kept
+                            take(fut)
                         raise KeyboardInterrupt
                     batch = ac.next_batch(block=False)
                     if not batch:
                         time.sleep(POLL_S)
                     for fut in batch:
-                        i, _ = futures.pop(fut.key)
-                        try:
-                            red, status = fut.result()
-                        except Exception as exc:  # KilledWorker, or an error inside the task
-                            failures.append((i, exc))
-                        else:
-                            on_done(i, red, status)
-                        fut.release()
+                        take(fut)
                         fill()
             finally:
                 left = [f for _, f in futures.values()]
@@ -207,14 +212,21 @@ def _deferred_sigint():
     raises KeyboardInterrupt at its next poll. A KeyboardInterrupt raised inside one of
     the client's blocking calls (``distributed.utils.sync``) makes its cancel callback
     fail with a NameError traceback on the event loop (distributed 2026.11), and it could
-    interrupt the write of a part. Outside the main thread, or under a handler that is not
-    Python's default, nothing changes."""
+    interrupt the write of a part. A second Ctrl-C raises at once. Outside the main
+    thread, or under a handler that is not Python's default, nothing changes."""
     event = threading.Event()
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         yield event
         return
-    old = signal.signal(signal.SIGINT, lambda signum, frame: event.set())
+
+    def handler(signum, frame):
+        if event.is_set():  # a second Ctrl-C: stop now, wherever the client is
+            signal.signal(signal.SIGINT, old)
+            raise KeyboardInterrupt
+        event.set()
+
+    old = signal.signal(signal.SIGINT, handler)
     try:
         yield event
     finally:
@@ -274,11 +286,11 @@ def connect(scheduler: str, timeout: float = 30.0) -> Backend:
 # -------------------------------------------------------------- on the worker
 def _quiet_worker_logs():
     """A worker plugin for the processes of our own LocalCluster, also those the nanny
-    starts later (after a worker was lost): their distributed loggers report CRITICAL
-    only, and they ignore SIGINT. A task's error still comes back through its future;
-    what is silenced is the scheduler-gone-during-heartbeat traceback of every shutdown.
-    Ctrl-C in a terminal signals the whole process group, and only the client should
-    stop (it closes the cluster): the first workers inherit SIGINT ignored
+    starts later (after a worker was lost). Their distributed loggers report ERROR and
+    above (as ``silence_logs`` does for the cluster's own loggers), less the
+    scheduler-gone-during-heartbeat traceback that every shutdown can print; and they
+    ignore SIGINT. Ctrl-C in a terminal signals the whole process group, and only the
+    client should stop (it closes the cluster): the first workers inherit SIGINT ignored
     (:func:`_workers_ignore_sigint`), a later one is set so here (the plugin runs on the
     worker's event loop, in its main thread). Workers of a user's cluster are left as
     they are."""
@@ -286,11 +298,19 @@ def _quiet_worker_logs():
 
     class LocalWorker(WorkerPlugin):
         def setup(self, worker):
-            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            logging.getLogger("distributed").setLevel(logging.ERROR)
+            logging.getLogger("distributed.worker").addFilter(_no_heartbeat_noise)
             if threading.current_thread() is threading.main_thread():
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     return LocalWorker()
+
+
+def _no_heartbeat_noise(record: logging.LogRecord) -> bool:
+    """False for the traceback a worker logs when the scheduler closes during its
+    heartbeat (distributed.worker, "Failed to communicate with scheduler during
+    heartbeat."): harmless at shutdown, and the worker closes itself."""
+    return not str(record.msg).startswith("Failed to communicate with scheduler during heartbeat")
 
 
 def task_threads(requested: int | None, host_share: dict | None) -> int:

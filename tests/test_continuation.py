@@ -153,16 +153,21 @@ def test_results_do_not_depend_on_the_thread_count(presets):
     assert a.attrs["jump_speeds"] == b.attrs["jump_speeds"]
 
 
-def test_speed_segments_join_into_the_sequential_branches(system_a, both):
-    """Three speed segments per branch, each from its own fresh start, joined: the same
+@pytest.mark.parametrize("segments", [3, 7, 23])
+def test_speed_segments_join_into_the_sequential_branches(system_a, both, segments):
+    """Speed segments per branch, each from its own fresh start, joined: the same
     branches, jumps, coexistence and stability as the sequential sweep, and rows equal
     to the shooting tolerance (1e-6 in energy units, ~1e-6 relative in the dynamic
-    factors; measured 2e-8). A fresh start inside the hysteresis band lands on the other
-    branch, so joining must recompute a segment: more solves than one per boundary."""
-    seg = continuation_sweep(system_a, RPM, direction="both", threads=2, segments=3)
-    boundaries = 2 * (3 - 1)
-    assert seg.attrs["segments"]["per_branch"] == 3
-    assert seg.attrs["segments"]["joining_solves"] > boundaries
+    factors; measured 2e-8). 3: a fresh start inside the hysteresis band lands on the
+    other branch, so joining must recompute a segment (more solves than boundaries). 7:
+    a segment starts just before the up-jump (its second speed is the fold), which a
+    join that only compared orbits lost. 23: one speed a segment, all recomputed."""
+    seg = continuation_sweep(system_a, RPM, direction="both", threads=2, segments=segments)
+    boundaries = 2 * (segments - 1)
+    assert seg.attrs["segments"]["per_branch"] == segments
+    assert seg.attrs["segments"]["joining_solves"] >= boundaries
+    if segments == 3:
+        assert seg.attrs["segments"]["joining_solves"] > boundaries
     for col in ("branch", "rpm", "jump", "coexisting", "converged"):
         assert seg[col].tolist() == both[col].tolist(), col
     assert seg["stable"].fillna(False).tolist() == both["stable"].fillna(False).tolist()

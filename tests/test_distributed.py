@@ -180,9 +180,10 @@ def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
     psutil = pytest.importorskip("psutil")
     if not os.path.exists("/proc/self/status"):
         pytest.skip("needs /proc to read a process's ignored signals")
-    # ~20 s of work on 2 workers, so that a restarted worker (spawn, imports, cache load:
-    # 1-3 s) joins long before the end; the test interrupts it as soon as it has
-    path = write_sweep(tmp_path, settle=400, template=TINY.replace("num = 6", "num = 48"))
+    # ~15 s of work on 2 workers, so that a restarted worker (spawn, imports, cache load:
+    # 0.5-1 s here, with or without load) joins long before the end; the test interrupts
+    # the run as soon as it has
+    path = write_sweep(tmp_path, settle=1500, template=TINY.replace("num = 6", "num = 48"))
     staging = store.staging_dir(path.with_suffix(".parquet"))
     cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--scheduler", "local:2",
            "--chunk-points", "4"]
