@@ -86,12 +86,15 @@ class Estimate:
     """How long a grid is expected to take (cost model calibrated on a few timed points)."""
 
     points: int
-    seconds: float
+    seconds: float  # for the points still to compute
     cores: int
     per_point_s: float  # mean single-core time of a point
+    todo: int | None = None  # points still to compute (a resume); None: all of them
 
     def __str__(self) -> str:
-        return (f"{self.points} points, about {_duration(self.seconds)} on {self.cores} "
+        left = "" if self.todo is None or self.todo == self.points else \
+            f" ({self.points - self.todo} already done, {self.todo} to compute)"
+        return (f"{self.points} points{left}, about {_duration(self.seconds)} on {self.cores} "
                 f"core{'s' if self.cores != 1 else ''} "
                 f"({self.per_point_s * 1e3:.3g} ms per point and core)")
 
@@ -186,10 +189,11 @@ def _sample_indices(n: int, m: int) -> list[int]:
     return sorted(set(int(round(x)) for x in np.linspace(0, n - 1, min(n, m))))
 
 
-def estimate(spec, *, cores: int, sample_points: int = 6) -> Estimate:
+def estimate(spec, *, cores: int, sample_points: int = 6, todo: int | None = None) -> Estimate:
     """Time a few points of a reduced grid (every system, a few speeds and values of
     each varied parameter) on one thread and extrapolate with ``Grid.cost``; builds no
-    full grid, so it is quick for 10^6-point sweeps."""
+    full grid, so it is quick for 10^6-point sweeps. ``todo``: the points still to
+    compute (a resume), by default all."""
     from .sweeper import build_grid, run_grid
 
     n = spec.n_points
@@ -213,7 +217,25 @@ def estimate(spec, *, cores: int, sample_points: int = 6) -> Estimate:
     per_cost = dt / float(cost[pick].sum())
     per_point = per_cost * float(cost.mean())
     cores = max(1, int(cores))
-    return Estimate(points=n, seconds=per_point * n / cores, cores=cores, per_point_s=per_point)
+    left = n if todo is None else int(todo)
+    return Estimate(points=n, seconds=per_point * left / cores, cores=cores,
+                    per_point_s=per_point, todo=todo)
+
+
+def _points_done(out: Path, n: int) -> int:
+    """Points in the parts an interrupted run of ``out`` left (by name: the full check is
+    made when the run starts), for the estimate of a resume; 0 without such a run."""
+    staging = staging_dir(out)
+    manifest = _read_manifest(staging) if staging.is_dir() else None
+    if manifest is None:
+        return 0
+    try:
+        plan = Plan(n, int(manifest["chunk_points"]), str(manifest["content_hash"]))
+    except (KeyError, TypeError, ValueError):
+        return 0
+    names = {p.name for p in _parts_in(staging)}
+    cp = plan.chunk_points
+    return sum(min(cp, n - i * cp) for i in range(plan.chunks) if plan.part_name(i) in names)
 
 
 # --------------------------------------------------------------------- the parts
@@ -501,7 +523,7 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
                 from .sweeper import default_threads
 
                 cores = threads or default_threads()
-            est = estimate(spec, cores=cores)
+            est = estimate(spec, cores=cores, todo=n - _points_done(out, n) if resume else None)
             if confirm is None or not confirm(est):
                 raise ConfirmationRequired(
                     "grid", n, f"{est}; above the limit of {limit} points without confirmation "

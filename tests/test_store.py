@@ -255,6 +255,19 @@ def test_large_grid_needs_confirmation_and_gives_an_estimate(tiny):
         run_sweep(tiny, limit=10, confirm=lambda est: False)
 
 
+def test_the_estimate_of_a_resume_counts_only_the_points_left(tiny):
+    with pytest.raises(Interrupt):
+        run_sweep(tiny, chunk_points=4, threads=1, progress=interrupt_after(8))
+    done = 4 * len(list(store.staging_dir(tiny.with_suffix(".parquet")).glob("part-*.parquet")))
+    assert 4 <= done < 24
+    seen = []
+    s = run_sweep(tiny, limit=10, resume=True, confirm=lambda est: seen.append(est) or True, threads=1)
+    assert s.skipped * 4 == done and seen[0].points == 24 and seen[0].todo == 24 - done
+    assert f"{done} already done, {24 - done} to compute" in str(seen[0])
+    full = store.estimate(load_sweep(tiny), cores=1)
+    assert full.todo is None and "already done" not in str(full)
+
+
 def test_estimate_is_in_the_right_range(tmp_path):
     path = write_sweep(tmp_path, settle=60)
     spec = load_sweep(path)
