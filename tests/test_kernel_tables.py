@@ -111,3 +111,73 @@ def test_load_mesh_from_system_file_uses_geometry():
     assert mesh.source == "geometry"
     assert mesh.contact_ratio == pytest.approx(kubo1991().contact_ratio)
     assert mesh.contact_ratio == pytest.approx(1.56, abs=0.005)
+
+
+# ------------------------------------------- the free-flight enclosure that skips probes
+def test_bernstein_range_encloses_the_dense_output():
+    """_poly_range bounds the dense output of a linear functional over the whole step:
+    checked against 401 evaluations of K.dense on random stages (and it is tight at the
+    step ends, which belong to the polynomial)."""
+    rng = np.random.default_rng(7)
+    th = np.linspace(0.0, 1.0, 401)
+    out = np.empty(12)
+    for _ in range(300):
+        y = rng.normal(size=12)
+        Ks = rng.normal(size=(7, 12)) * rng.uniform(0.1, 10.0)
+        h = rng.uniform(1e-6, 1e-2)
+        lo, hi = K._poly_range(y[0], *Ks[:, 0], h)
+        vals = []
+        for t in th:
+            K.dense(t, h, y, Ks, out)
+            vals.append(out[0])
+        vals = np.array(vals)
+        slack = 1e-13 * (abs(lo) + abs(hi))  # round-off: the kernel keeps a margin of 1e-9 W0
+        assert lo - slack <= vals.min() and vals.max() <= hi + slack
+
+
+@pytest.mark.parametrize("name, method, backlash", [
+    ("ozguven1991-A", "ste", None), ("ozguven1991-B", "ste", 1e-6),
+    ("ozguven1991-A-rectangular", "ste", 2e-6), ("ozguven1991-C", "approximate", None)])
+def test_free_flight_clear_is_never_wrong(name, method, backlash):
+    """Where free_flight_clear says a step stays in free flight, the dense output has no
+    point in contact (drive or back side): random steps of random length near and far
+    from both surfaces, 5 % to 90 % of them cleared (so the check is not vacuous; few for
+    a backlash below the STE's swing, 1 um against 5.6 um for B: the band moves)."""
+    from dytem_fast.kernel.pack import Settings, params_vector
+    from dytem_fast.presets import preset
+
+    system = preset(name)
+    if backlash is not None:
+        system = system.replace(backlash=backlash)
+    p = params_vector(system, 9000.0, Settings(method=method))
+    km, xs, period, interp, *_ = table_arrays(system.mesh)
+    w0, kbar = p[K.P_W0], float(np.mean(km))
+    x0 = w0 / kbar  # static deflection: free flight is x0 + b > -(delta - x_s) > x0
+    b = p[K.P_B]
+    r1, fm = p[K.P_R1], p[K.P_FMESH]
+    rng = np.random.default_rng(3)
+    th = np.linspace(0.0, 1.0, 65)
+    out = np.empty(12)
+    cleared = 0
+    n = 600
+    for _ in range(n):
+        y = np.zeros(12)
+        # the deflection delta = r1 y2 - r2 y4 (+ y10 - y8), set through y2: in, near and
+        # beyond the free-flight band, moving over a step by up to a few band widths
+        gap = -x0 - rng.uniform(-0.2, 1.2) * b
+        y[2] = (gap + float(np.mean(xs))) / r1
+        y[3] = rng.normal() * b * fm / r1
+        Ks = np.zeros((7, 12))
+        Ks[:, 2] = rng.normal(size=7) * b * fm / r1 * rng.uniform(0.01, 3.0)
+        Ks[:, 3] = rng.normal(size=7) * b * fm ** 2 / r1 * rng.uniform(0.01, 3.0)
+        t = rng.uniform(0.0, 0.05)
+        h = rng.uniform(0.01, 0.5) / fm
+        clear = K.free_flight_clear(t, h, y, Ks, p, km, xs, period, interp, -np.inf, np.inf)
+        if not clear:
+            continue
+        cleared += 1
+        for q in th:
+            K.dense(q, h, y, Ks, out)
+            wd, wb, _, _ = K.mesh_force(t + q * h, out, p, km, xs, period, interp, -np.inf, np.inf)
+            assert wd < 0.0 and wb > 0.0, (q, wd, wb)
+    assert 0.05 * n <= cleared <= 0.9 * n, cleared

@@ -442,9 +442,122 @@ def exit_margin(reg, wd, wb):
     return min(-wd, wb)
 
 
+@njit(**JIT)
+def _poly_range(c0, k0, k1, k2, k3, k4, k5, k6, h):
+    """Enclosure [lo, hi] over theta in [0, 1] of the dense output of one linear
+    functional of the state, c0 + h sum_s b_s(theta) k_s (k_s: the functional of stage
+    s): the quartic's power coefficients, then the range of its Bernstein coefficients
+    (the polynomial lies in their convex hull; Farouki and Rajan, Comput. Aided Geom.
+    Des. 4 (1987) 191-216)."""
+    a1 = h * (P[0][0] * k0 + P[1][0] * k1 + P[2][0] * k2 + P[3][0] * k3 + P[4][0] * k4
+              + P[5][0] * k5 + P[6][0] * k6)
+    a2 = h * (P[0][1] * k0 + P[1][1] * k1 + P[2][1] * k2 + P[3][1] * k3 + P[4][1] * k4
+              + P[5][1] * k5 + P[6][1] * k6)
+    a3 = h * (P[0][2] * k0 + P[1][2] * k1 + P[2][2] * k2 + P[3][2] * k3 + P[4][2] * k4
+              + P[5][2] * k5 + P[6][2] * k6)
+    a4 = h * (P[0][3] * k0 + P[1][3] * k1 + P[2][3] * k2 + P[3][3] * k3 + P[4][3] * k4
+              + P[5][3] * k5 + P[6][3] * k6)
+    # Bernstein coefficients of degree 4: b_j = sum_{i<=j} C(j, i) / C(4, i) a_i
+    b1 = c0 + 0.25 * a1
+    b2 = c0 + 0.5 * a1 + a2 / 6.0
+    b3 = c0 + 0.75 * a1 + 0.5 * a2 + 0.25 * a3
+    b4 = c0 + a1 + a2 + a3 + a4
+    lo = min(c0, b1, b2, b3, b4)
+    hi = max(c0, b1, b2, b3, b4)
+    return lo, hi
+
+
+@njit(**JIT)
+def _table_range(phi_a, phi_b, km, xs, period, interp):
+    """(k_lo, k_hi, x_lo, x_hi): the range of the mesh table over mesh positions
+    [phi_a, phi_b] (the end values and every sample in between)."""
+    k_lo, x_lo = lookup(phi_a, km, xs, period, interp)
+    k_hi, x_hi = k_lo, x_lo
+    kb, xb = lookup(phi_b, km, xs, period, interp)
+    k_lo = min(k_lo, kb)
+    k_hi = max(k_hi, kb)
+    x_lo = min(x_lo, xb)
+    x_hi = max(x_hi, xb)
+    n = km.size
+    ua = phi_a / period * n
+    ub = phi_b / period * n
+    i0 = int(math.floor(ua)) + 1
+    i1 = int(math.floor(ub))
+    if i1 - i0 + 1 >= n:
+        i0 = 0
+        i1 = n - 1
+    for i in range(i0, i1 + 1):
+        j = i % n
+        k_lo = min(k_lo, km[j])
+        k_hi = max(k_hi, km[j])
+        x_lo = min(x_lo, xs[j])
+        x_hi = max(x_hi, xs[j])
+    return k_lo, k_hi, x_lo, x_hi
+
+
+@njit(**JIT)
+def free_flight_clear(t, h, y, K, p, km, xs, period, interp, phi_lo, phi_hi):
+    """True when the step from (t, y) of length h provably stays in free flight: an
+    interval enclosure of W_drive (< 0) and W_back (> 0) over the whole step, from the
+    Bernstein range of the dense output of the mesh deflection and its rate and the
+    table's range over the step (W = W0 + k (delta - x_s) + c delta', MODEL.md section
+    3). Where it holds, in-step probes could find no contact, so they are skipped (the
+    results are the same to the bit)."""
+    r1 = p[P_R1]
+    r2 = p[P_R2]
+    # the deflection delta = r1 y2 - r2 y4 + y10 - y8 and its rate (y3, y5, y11, y9)
+    d0 = r1 * y[2] - r2 * y[4] + y[10] - y[8]
+    v0 = r1 * y[3] - r2 * y[5] + y[11] - y[9]
+    dk0 = r1 * K[0, 2] - r2 * K[0, 4] + K[0, 10] - K[0, 8]
+    dk1 = r1 * K[1, 2] - r2 * K[1, 4] + K[1, 10] - K[1, 8]
+    dk2 = r1 * K[2, 2] - r2 * K[2, 4] + K[2, 10] - K[2, 8]
+    dk3 = r1 * K[3, 2] - r2 * K[3, 4] + K[3, 10] - K[3, 8]
+    dk4 = r1 * K[4, 2] - r2 * K[4, 4] + K[4, 10] - K[4, 8]
+    dk5 = r1 * K[5, 2] - r2 * K[5, 4] + K[5, 10] - K[5, 8]
+    dk6 = r1 * K[6, 2] - r2 * K[6, 4] + K[6, 10] - K[6, 8]
+    d_lo, d_hi = _poly_range(d0, dk0, dk1, dk2, dk3, dk4, dk5, dk6, h)
+    vk0 = r1 * K[0, 3] - r2 * K[0, 5] + K[0, 11] - K[0, 9]
+    vk1 = r1 * K[1, 3] - r2 * K[1, 5] + K[1, 11] - K[1, 9]
+    vk2 = r1 * K[2, 3] - r2 * K[2, 5] + K[2, 11] - K[2, 9]
+    vk3 = r1 * K[3, 3] - r2 * K[3, 5] + K[3, 11] - K[3, 9]
+    vk4 = r1 * K[4, 3] - r2 * K[4, 5] + K[4, 11] - K[4, 9]
+    vk5 = r1 * K[5, 3] - r2 * K[5, 5] + K[5, 11] - K[5, 9]
+    vk6 = r1 * K[6, 3] - r2 * K[6, 5] + K[6, 11] - K[6, 9]
+    v_lo, v_hi = _poly_range(v0, vk0, vk1, vk2, vk3, vk4, vk5, vk6, h)
+    fm = p[P_FMESH]
+    phi_a = min(max(fm * t, phi_lo), phi_hi)
+    phi_b = min(max(fm * (t + h), phi_lo), phi_hi)
+    k_lo, k_hi, x_lo, x_hi = _table_range(phi_a, phi_b, km, xs, period, interp)
+    if p[P_METHOD] == METHOD_APPROX:
+        k_lo = p[P_KBAR]
+        k_hi = k_lo
+        c_lo = p[P_CBAR]
+        c_hi = c_lo
+    elif p[P_CM_CONST] >= 0.0:
+        c_lo = p[P_CM_CONST]
+        c_hi = c_lo
+    else:
+        c_lo = p[P_CM_COEF] * math.sqrt(k_lo)
+        c_hi = p[P_CM_COEF] * math.sqrt(k_hi)
+    if k_lo <= 0.0 or c_lo < 0.0:
+        return False
+    w0 = p[P_W0]
+    tol = 1e-9 * w0  # round-off of the enclosure: a step this close to a surface is probed
+    # W_drive < 0 everywhere: its upper bound (k, c > 0 multiply the upper ends)
+    g_hi = d_hi - x_lo
+    wd_hi = w0 + g_hi * (k_hi if g_hi > 0.0 else k_lo) + v_hi * (c_hi if v_hi > 0.0 else c_lo)
+    if not wd_hi < -tol:
+        return False
+    # W_back = W_drive + k b > 0 everywhere: its lower bound
+    g_lo = d_lo - x_hi + p[P_B]
+    wb_lo = w0 + g_lo * (k_lo if g_lo > 0.0 else k_hi) + v_lo * (c_lo if v_lo > 0.0 else c_hi)
+    return wb_lo > tol
+
+
 #: Probes of the dense output inside each step for a regime change that begins and ends
 #: within the step: many in free flight (where steps grow long: the motion is smooth and
 #: the error estimate small), one in contact (steps are bounded by the mesh oscillation).
+#: None in free flight where :func:`free_flight_clear` proves the step stays there.
 N_PROBE_FREE = 7
 N_PROBE_CONTACT = 1
 #: ... and none in contact when the step starts and ends deeper inside the regime than
@@ -600,7 +713,11 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
             ta = 0.0
             ga = 0.0  # exit margin at ta when ta > 0 (the last probe inside)
             if lock == 2:
-                n_probe = N_PROBE_FREE
+                if reg1 == 2 and free_flight_clear(t, h_try, y, K, p, km, xs, period, interp,
+                                                   phi_lo, phi_hi):
+                    n_probe = 0  # provably no contact within the step
+                else:
+                    n_probe = N_PROBE_FREE
             elif g_start < g_skip or gb < g_skip:
                 n_probe = N_PROBE_CONTACT
             else:  # deep inside contact at both ends: no excursion out and back within a step
