@@ -135,6 +135,47 @@ def test_bernstein_range_encloses_the_dense_output():
         assert lo - slack <= vals.min() and vals.max() <= hi + slack
 
 
+def test_bernstein_coefficients_reproduce_the_dense_output():
+    """The Bernstein form is the dense output itself (not only an enclosure of it):
+    sum_j b_j C(4, j) theta^j (1 - theta)^(4 - j) equals K.dense to round-off."""
+    from math import comb
+
+    rng = np.random.default_rng(11)
+    out = np.empty(12)
+    for _ in range(200):
+        y = rng.normal(size=12)
+        Ks = rng.normal(size=(7, 12))
+        h = rng.uniform(1e-4, 1.0)
+        bj = K._bernstein(y[5], *Ks[:, 5], h)
+        for th in rng.uniform(0.0, 1.0, 9):
+            K.dense(th, h, y, Ks, out)
+            form = sum(bj[j] * comb(4, j) * th ** j * (1 - th) ** (4 - j) for j in range(5))
+            assert abs(form - out[5]) <= 1e-13 * (1 + sum(abs(x) for x in bj))
+
+
+@pytest.mark.parametrize("interp", ["linear", "previous"])
+def test_table_range_covers_every_lookup(interp):
+    """_table_range against lookup on a fine grid of each interval: random intervals of
+    up to three periods (wrapping), ends on and just off sample boundaries, far out in
+    time (1e7 cycles, where lookup's period reduction and a plain division round
+    differently)."""
+    rng = np.random.default_rng(5)
+    n = 7
+    km = rng.uniform(1.0, 9.0, n)
+    xs = rng.normal(size=n)
+    period = 1.3
+    code = 0 if interp == "linear" else 1
+    spacing = period / n
+    for _ in range(400):
+        base = rng.choice([0.0, 3.0, 1e7 * period])
+        a = base + rng.integers(0, 3 * n) * spacing + rng.choice([0.0, 1e-10, -1e-10, 0.37]) * spacing
+        b = a + rng.choice([0.0, rng.uniform(0, 0.5), rng.uniform(0, 3.0)]) * period
+        k_lo, k_hi, x_lo, x_hi = K._table_range(a, b, km, xs, period, code)
+        for phi in np.linspace(a, b, 301):
+            k, x = K.lookup(phi, km, xs, period, code)
+            assert k_lo <= k <= k_hi and x_lo <= x <= x_hi, (a, b, phi)
+
+
 @pytest.mark.parametrize("name, method, backlash", [
     ("ozguven1991-A", "ste", None), ("ozguven1991-B", "ste", 1e-6),
     ("ozguven1991-A-rectangular", "ste", 2e-6), ("ozguven1991-C", "approximate", None)])
@@ -181,3 +222,87 @@ def test_free_flight_clear_is_never_wrong(name, method, backlash):
             wd, wb, _, _ = K.mesh_force(t + q * h, out, p, km, xs, period, interp, -np.inf, np.inf)
             assert wd < 0.0 and wb > 0.0, (q, wd, wb)
     assert 0.05 * n <= cleared <= 0.9 * n, cleared
+
+
+@pytest.mark.parametrize("name, model, zeta", [
+    ("ozguven1991-A", "dytem", None), ("ozguven1991-B", "dytem", None),
+    ("ozguven1991-A", "dyte", None), ("ozguven1991-A", "dytem", 4.0)])
+def test_free_flight_clear_is_never_wrong_for_any_state(name, model, zeta):
+    """As above with every state component and stage random (all terms of the deflection
+    and its rate, fast separating and approaching motions), steps of up to three mesh
+    cycles and a breakpoint segment [phi_lo, phi_hi] inside the step; with a heavily
+    damped mesh (zeta 4) the damping term c delta' can outweigh k (delta - x_s), so both
+    ends of the k and c ranges matter."""
+    from dytem_fast.kernel.pack import Settings, params_vector
+    from dytem_fast.presets import preset
+
+    system = preset(name).replace(backlash=2e-5)
+    if zeta is not None:
+        system = system.replace(mesh_damping_ratio=zeta)
+    p = params_vector(system, 9000.0, Settings(model=model))
+    km, xs, period, interp, *_ = table_arrays(system.mesh)
+    x0 = p[K.P_W0] / float(np.mean(km))
+    b, fm = p[K.P_B], p[K.P_FMESH]
+    r1, r2 = p[K.P_R1], p[K.P_R2]
+    rng = np.random.default_rng(9)
+    out = np.empty(12)
+    cleared = 0
+    n = 1500
+    for _ in range(n):
+        scale = b * rng.uniform(0.01, 2.0)
+        y = rng.normal(size=12) * scale
+        y[2] += rng.uniform(0.0, 50.0)  # large angles, as late in a run
+        y[4] = (r1 * y[2] + y[10] - y[8] - float(np.mean(xs)) + x0 + rng.uniform(-0.2, 1.2) * b) / r2
+        Ks = rng.normal(size=(7, 12)) * scale * fm * rng.uniform(0.01, 5.0)
+        if model == "dyte":
+            y[6:] = 0.0
+            Ks[:, 6:] = 0.0
+        t = rng.uniform(0.0, 0.05)
+        h = rng.uniform(0.01, 3.0) / fm
+        lo = (t + rng.uniform(-0.5, 0.5) * h) * fm if rng.random() < 0.3 else -np.inf
+        hi = lo + rng.uniform(0.0, 2.0) * h * fm if np.isfinite(lo) else np.inf
+        if not K.free_flight_clear(t, h, y, Ks, p, km, xs, period, interp, lo, hi):
+            continue
+        cleared += 1
+        for q in np.linspace(0.0, 1.0, 65):
+            K.dense(q, h, y, Ks, out)
+            wd, wb, _, _ = K.mesh_force(t + q * h, out, p, km, xs, period, interp, lo, hi)
+            assert wd < 0.0 and wb > 0.0, (q, wd, wb)
+    assert 0.05 * n <= cleared <= 0.9 * n, cleared
+
+
+@pytest.mark.parametrize("zeta", [0.1, 4.0])
+def test_free_flight_clear_at_its_edge(zeta):
+    """Adversarial steps over a whole mesh cycle (so k and x_s take their full table
+    range) with a constant deflection and rate, scanned across the edge where contact
+    first appears: the enclosure must refuse every step that touches (drive or back
+    side), whichever ends of the k and c ranges decide it, and clear some that do not."""
+    from dytem_fast.kernel.pack import Settings, params_vector
+    from dytem_fast.presets import preset
+
+    system = preset("ozguven1991-A").replace(backlash=2e-5, mesh_damping_ratio=zeta)
+    p = params_vector(system, 9000.0, Settings())
+    km, xs, period, interp, *_ = table_arrays(system.mesh)
+    r1, fm, b = p[K.P_R1], p[K.P_FMESH], p[K.P_B]
+    x0 = p[K.P_W0] / float(np.mean(km))
+    c_mid = p[K.P_CM_COEF] * np.sqrt(np.mean(km))
+    h = 1.0 / fm
+    out = np.empty(12)
+    Ks = np.zeros((7, 12))
+    cleared = touched = 0
+    near = np.linspace(-3.0, 1.0, 17) * x0  # across the drive-side edge (delta - x_s = -x0)
+    for gap in np.concatenate([near, near - b]):  # ... and across the back-side edge
+        for v in np.linspace(-4.0, 4.0, 81) * p[K.P_W0] / c_mid:
+            y = np.zeros(12)
+            y[2] = (gap + float(np.mean(xs))) / r1
+            y[3] = v / r1
+            clear = K.free_flight_clear(0.0, h, y, Ks, p, km, xs, period, interp, -np.inf, np.inf)
+            contact = False
+            for q in np.linspace(0.0, 1.0, 401):
+                K.dense(q, h, y, Ks, out)
+                wd, wb, _, _ = K.mesh_force(q * h, out, p, km, xs, period, interp, -np.inf, np.inf)
+                contact = contact or not (wd < 0.0 and wb > 0.0)
+            assert not (clear and contact), (gap, v)
+            cleared += clear
+            touched += contact
+    assert cleared > 50 and touched > 50, (cleared, touched)

@@ -443,12 +443,12 @@ def exit_margin(reg, wd, wb):
 
 
 @njit(**JIT)
-def _poly_range(c0, k0, k1, k2, k3, k4, k5, k6, h):
-    """Enclosure [lo, hi] over theta in [0, 1] of the dense output of one linear
-    functional of the state, c0 + h sum_s b_s(theta) k_s (k_s: the functional of stage
-    s): the quartic's power coefficients, then the range of its Bernstein coefficients
-    (the polynomial lies in their convex hull; Farouki and Rajan, Comput. Aided Geom.
-    Des. 4 (1987) 191-216)."""
+def _bernstein(c0, k0, k1, k2, k3, k4, k5, k6, h):
+    """The degree-4 Bernstein coefficients (b0 .. b4) of the dense output of one linear
+    functional of the state over theta in [0, 1], c0 + h sum_s b_s(theta) k_s (k_s: the
+    functional of stage s; :func:`dense`): the quartic's power coefficients a_i, then
+    b_j = sum_{i<=j} C(j, i) / C(4, i) a_i (Farouki and Rajan, Comput. Aided Geom. Des. 4
+    (1987) 191-216)."""
     a1 = h * (P[0][0] * k0 + P[1][0] * k1 + P[2][0] * k2 + P[3][0] * k3 + P[4][0] * k4
               + P[5][0] * k5 + P[6][0] * k6)
     a2 = h * (P[0][1] * k0 + P[1][1] * k1 + P[2][1] * k2 + P[3][1] * k3 + P[4][1] * k4
@@ -457,14 +457,19 @@ def _poly_range(c0, k0, k1, k2, k3, k4, k5, k6, h):
               + P[5][2] * k5 + P[6][2] * k6)
     a4 = h * (P[0][3] * k0 + P[1][3] * k1 + P[2][3] * k2 + P[3][3] * k3 + P[4][3] * k4
               + P[5][3] * k5 + P[6][3] * k6)
-    # Bernstein coefficients of degree 4: b_j = sum_{i<=j} C(j, i) / C(4, i) a_i
     b1 = c0 + 0.25 * a1
     b2 = c0 + 0.5 * a1 + a2 / 6.0
     b3 = c0 + 0.75 * a1 + 0.5 * a2 + 0.25 * a3
     b4 = c0 + a1 + a2 + a3 + a4
-    lo = min(c0, b1, b2, b3, b4)
-    hi = max(c0, b1, b2, b3, b4)
-    return lo, hi
+    return c0, b1, b2, b3, b4
+
+
+@njit(**JIT)
+def _poly_range(c0, k0, k1, k2, k3, k4, k5, k6, h):
+    """Enclosure [lo, hi] of that dense output over the step: the range of its Bernstein
+    coefficients (the polynomial lies in their convex hull)."""
+    b0, b1, b2, b3, b4 = _bernstein(c0, k0, k1, k2, k3, k4, k5, k6, h)
+    return min(b0, b1, b2, b3, b4), max(b0, b1, b2, b3, b4)
 
 
 @njit(**JIT)
@@ -481,7 +486,9 @@ def _table_range(phi_a, phi_b, km, xs, period, interp):
     n = km.size
     ua = phi_a / period * n
     ub = phi_b / period * n
-    i0 = int(math.floor(ua)) + 1
+    # from the sample at or below phi_a: lookup reduces phi by the period first, and far
+    # out in time the two roundings may disagree on a sample boundary
+    i0 = int(math.floor(ua))
     i1 = int(math.floor(ub))
     if i1 - i0 + 1 >= n:
         i0 = 0
@@ -542,7 +549,11 @@ def free_flight_clear(t, h, y, K, p, km, xs, period, interp, phi_lo, phi_hi):
     if k_lo <= 0.0 or c_lo < 0.0:
         return False
     w0 = p[P_W0]
-    tol = 1e-9 * w0  # round-off of the enclosure: a step this close to a surface is probed
+    # a step this close to a surface is probed: 1e-9 W0, plus the round-off of the probes'
+    # own evaluation of delta and delta' from large states (the angles grow with time)
+    mag_d = abs(r1 * y[2]) + abs(r2 * y[4]) + abs(y[8]) + abs(y[10]) + (d_hi - d_lo)
+    mag_v = abs(r1 * y[3]) + abs(r2 * y[5]) + abs(y[9]) + abs(y[11]) + (v_hi - v_lo)
+    tol = 1e-9 * w0 + 1e-14 * (k_hi * mag_d + c_hi * mag_v)
     # W_drive < 0 everywhere: its upper bound (k, c > 0 multiply the upper ends)
     g_hi = d_hi - x_lo
     wd_hi = w0 + g_hi * (k_hi if g_hi > 0.0 else k_lo) + v_hi * (c_hi if v_hi > 0.0 else c_lo)
