@@ -143,20 +143,28 @@ def test_a_scheduler_without_workers_is_an_error():
     assert err.value.key == "scheduler" and "dask worker" in str(err.value)
 
 
-def test_ctrl_c_of_a_local_cluster_sweep(tmp_path):
-    """Ctrl-C in a terminal signals the whole process group: the client stops cleanly and
-    the worker processes do not print tracebacks; only complete parts remain."""
+def _cli_sweep_on_local_cluster(tmp_path, settle: int, num: int):
+    """`dytem sweep` of a TINY sweep on `local:2` in its own session (so that a test can
+    signal the process group as a terminal's Ctrl-C does): (process, staging folder)."""
     import subprocess
     import sys
-    import time
 
-    path = write_sweep(tmp_path, settle=150, template=TINY.replace("num = 6", "num = 24"))
+    path = write_sweep(tmp_path, settle=settle, template=TINY.replace("num = 6", f"num = {num}"))
     staging = store.staging_dir(path.with_suffix(".parquet"))
     cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--scheduler", "local:2",
            "--chunk-points", "4"]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                             start_new_session=True)
+    return proc, staging
+
+
+def test_ctrl_c_of_a_local_cluster_sweep(tmp_path):
+    """Ctrl-C in a terminal signals the whole process group: the client stops cleanly and
+    the worker processes do not print tracebacks; only complete parts remain."""
+    import time
+
+    proc, staging = _cli_sweep_on_local_cluster(tmp_path, settle=150, num=24)
     deadline = time.monotonic() + 60
     while len(list(staging.glob("part-*.parquet"))) < 2 and proc.poll() is None:
         assert time.monotonic() < deadline
@@ -173,8 +181,6 @@ def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
     """A worker the nanny starts during the run (after one was lost) ignores SIGINT too
     (read from /proc/PID/status), and Ctrl-C of the process group then stops the client
     without tracebacks from any worker."""
-    import subprocess
-    import sys
     import time
 
     psutil = pytest.importorskip("psutil")
@@ -183,13 +189,7 @@ def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
     # ~15 s of work on 2 workers, so that a restarted worker (spawn, imports, cache load:
     # 0.5-1 s here, with or without load) joins long before the end; the test interrupts
     # the run as soon as it has
-    path = write_sweep(tmp_path, settle=1500, template=TINY.replace("num = 6", "num = 48"))
-    staging = store.staging_dir(path.with_suffix(".parquet"))
-    cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--scheduler", "local:2",
-           "--chunk-points", "4"]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True)
+    proc, staging = _cli_sweep_on_local_cluster(tmp_path, settle=1500, num=48)
     me = psutil.Process(proc.pid)
 
     def workers():

@@ -512,7 +512,9 @@ def free_flight_clear(t, h, y, K, p, km, xs, period, interp, phi_lo, phi_hi):
     results are the same to the bit)."""
     r1 = p[P_R1]
     r2 = p[P_R2]
-    # the deflection delta = r1 y2 - r2 y4 + y10 - y8 and its rate (y3, y5, y11, y9)
+    # the deflection delta = r1 y2 - r2 y4 + y10 - y8 and its rate (y3, y5, y11, y9), at
+    # the step start and for each stage (unrolled: a loop over the stages with the dense
+    # coefficients as an array made separated runs 5-8 % slower)
     d0 = r1 * y[2] - r2 * y[4] + y[10] - y[8]
     v0 = r1 * y[3] - r2 * y[5] + y[11] - y[9]
     dk0 = r1 * K[0, 2] - r2 * K[0, 4] + K[0, 10] - K[0, 8]
