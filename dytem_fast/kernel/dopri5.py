@@ -804,6 +804,9 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
         # ---- outputs strictly inside the step come from the dense output
         tol_out = 1e-9 * spacing
         while j_next < n_out and j_next * spacing < t_stop - tol_out:
+            if j_next < n_pre0:  # before the comparison window nothing is recorded
+                j_next += 1
+                continue
             tj = j_next * spacing
             th = (tj - t) / h_try
             if fixed == 1:
