@@ -48,11 +48,6 @@ MIB = 2 ** 20
 
 def main(quick: bool = False) -> C.Report:
     rep = C.Report("memory", "Peak resident memory of a sweep", quick)
-    try:
-        import dytem_fast.sweeper  # noqa: F401
-    except ImportError as exc:
-        rep.note(f"dytem_fast.sweep not available ({exc}); memory skipped")
-        return rep
     # Sizes: the growth between 10^4 and 4 x 10^4 points is what scales with the points;
     # below ~10^4 the allocator's own retention (a few MiB, freed arrays kept as heap
     # pages once the mmap threshold has risen) is of the size of the table itself.

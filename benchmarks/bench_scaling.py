@@ -55,11 +55,6 @@ def ceiling(threads: int, n: int = 20_000_000) -> float:
 
 def main(quick: bool = False) -> C.Report:
     rep = C.Report("scaling", "Sweep throughput and scaling", quick)
-    try:
-        import dytem_fast.sweeper  # noqa: F401
-    except ImportError as exc:
-        rep.note(f"dytem_fast.sweep not available ({exc}); scaling skipped")
-        return rep
     cores = C.available_cores()
     if quick:
         n, settle, record, repeat = 12, 10, 4, 2

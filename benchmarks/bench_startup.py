@@ -74,26 +74,24 @@ def main(quick: bool = False) -> C.Report:
     rep = C.Report("startup", "Compile and start-up", quick)
     rows = []
     res = {}
+
+    def measure(label: str, env=None) -> None:
+        wall, proc = C.run_python(CHILD, env=env)
+        out = C.last_json_line(proc)
+        res[label] = out
+        rows.append({"run": label, "process wall s": wall, "import s": out["import"],
+                     "first simulate s": out["first_simulate"],
+                     "first sweep s": out["first_sweep"]})
+
     if quick:  # CI: the tests have just filled the package's own cache; no cold compile
-        for label in ("cached (package cache)",):
-            wall, proc = C.run_python(CHILD)
-            out = C.last_json_line(proc)
-            res[label] = out
-            rows.append({"run": label, "process wall s": wall, "import s": out["import"],
-                         "first simulate s": out["first_simulate"],
-                         "first sweep s": out["first_sweep"]})
+        measure("cached (package cache)")
         rep.table("Fresh interpreter, default Numba cache (cold compile: full mode only)", rows)
         rep.data.update(cached=res["cached (package cache)"])
     else:
         with tempfile.TemporaryDirectory(prefix="dytem-numba-cache-") as cache:
             env = C.subprocess_env(NUMBA_CACHE_DIR=cache)
             for label in ("cold (empty cache)", "cached"):
-                wall, proc = C.run_python(CHILD, env=env)
-                out = C.last_json_line(proc)
-                res[label] = out
-                rows.append({"run": label, "process wall s": wall, "import s": out["import"],
-                             "first simulate s": out["first_simulate"],
-                             "first sweep s": out["first_sweep"]})
+                measure(label, env)
         rep.table("Fresh interpreters, NUMBA_CACHE_DIR in a temporary folder", rows)
         cold, cached = res["cold (empty cache)"], res["cached"]
         rep.data.update(cold=cold, cached=cached)
@@ -106,9 +104,6 @@ def main(quick: bool = False) -> C.Report:
 
     # ---- dytem --version
     base = min(C.run_python("pass")[0] for _ in range(3))
-    if not (C.ROOT / "dytem_fast" / "cli.py").exists():
-        rep.note("dytem_fast/cli.py does not exist yet: `dytem --version` not measured")
-        return rep
     vrows = []
     runs = [C.run_python(VERSION_CHILD) for _ in range(3)]
     wall = min(w for w, _ in runs)
