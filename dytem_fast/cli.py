@@ -257,7 +257,7 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
                           confirm=confirm)
     except (KeyboardInterrupt, IncompleteSweep) as exc:
         staging = staging_dir(Path(out).absolute())
-        done = len(list(staging.glob("part-*.parquet"))) if staging.is_dir() else 0
+        done = len(store.iter_parts(staging)) if staging.is_dir() else 0
         why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc}"
         typer.echo(f"{why}\n{done} complete parts are kept in {staging}; rerun with --resume "
                    "to compute only the rest", err=True)

@@ -422,9 +422,6 @@ def _continuation_settings(settings: dict) -> dict | None:
     """The continuation part of a sweep file's [settings] (issue 7), validated: None for a
     time-marching sweep; else {"direction", "middle", "segments", "shooting"} (``start = "shooting"``
     without a direction: every speed shot on its own, direction "none")."""
-    from .continuation import DIRECTIONS
-    from .shooting import ShootingOptions
-
     given = [k for k in CONTINUATION_KEYS if k in settings]
     start = settings.get("start")
     if start != "shooting":
@@ -433,6 +430,8 @@ def _continuation_settings(settings: dict) -> dict | None:
                                   f'needs start = "shooting" (start is {start!r})')
         if not given:
             return None
+    from .continuation import DIRECTIONS  # only for sweeps by shooting
+    from .shooting import ShootingOptions
     direction = settings.get("direction", "none")
     if direction not in DIRECTIONS:
         raise ValidationError("settings.direction", direction, f"must be one of {', '.join(DIRECTIONS)}")

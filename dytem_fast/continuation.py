@@ -201,7 +201,7 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
             if ended:
                 prev.jump = True
                 jumps.append({"row": prev.index, "to_row": int(i), "branch": branch,
-                              "rpm": float(grid.labels["rpm"].iloc[prev.index]), "to_rpm": rpm})
+                              "rpm": float(speeds[prev.index]), "to_rpm": rpm})
                 hist_u, hist_r = [], []
         if row.out.converged and row.out.stable:
             hist_u.append(row.u)
@@ -282,6 +282,9 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
     two stable orbits; an orbit equal to one of them is refused. Two passes, up then
     down in speed, so that the branch is followed from wherever it was first found."""
     mid_opts = dataclasses.replace(opts, fallback=False, subharmonic=False)
+    # one line of the grid: static state, table and reduced coordinates as in _branch
+    base, table = grid.y0(idx[0]), grid.table(idx[0])
+    red = reduction(grid.point_params(idx[0]), base)
     found: dict[int, _Row] = {}
     tried: set[tuple[int, int | None]] = set()
 
@@ -291,8 +294,7 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
         if i in found or key in tried or not (up.out.converged and dn.out.converged):
             return
         tried.add(key)
-        p, base, table = grid.point_params(i), grid.y0(i), grid.table(i)
-        red = reduction(p, base)
+        p = grid.point_params(i)
         guesses = [red.state(0.5 * (up.u + dn.u))]
         jac0 = None
         if neighbour is not None:
@@ -383,13 +385,13 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
         key = sorted(unknown)[0]
         raise ValidationError(key, settings[key], "unknown setting")
     run_set = Settings(start="shooting", **settings)
-    grid = build_grid(systems, rpm, vary=vary, settings=run_set, method=method, model=model)
     threads = default_threads() if threads is None else int(threads)
     if threads < 1:
         raise ValidationError("threads", threads, "must be >= 1")
     if segments is not None and (isinstance(segments, bool) or not isinstance(segments, (int, np.integer))
                                  or segments < 1):
         raise ValidationError("segments", segments, "must be a whole number >= 1 (or None: automatic)")
+    grid = build_grid(systems, rpm, vary=vary, settings=run_set, method=method, model=model)
 
     n_rpm = int(np.atleast_1d(np.asarray(rpm, dtype=float)).size)
     n_lines = grid.size // n_rpm
@@ -495,17 +497,14 @@ def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -
     df.attrs["orbit_states"] = np.array([r.out.end_state for r in rows]).reshape(len(rows), 12)
     # jump speeds, labelled like the rows
     by_key = {(r.index, r.branch): r for r in rows}
+    pos = {(r.index, r.branch): k for k, r in enumerate(rows)}  # the row of df
     label_cols = [c for c in grid.labels.columns if c not in ("model", "method", "rpm",
                                                               "mesh_frequency")]
     jumps = []
-    w0s = grid.w0
-    from .kernel.pack import metrics_from_reductions
+    df_pinion = df["df_pinion"].to_numpy()
 
     def df_of(i, b):
-        r = by_key[(i, b)]
-        m = metrics_from_reductions(r.out.red[None, :], np.array([r.out.status]),
-                                    np.array([w0s[i]]), grid.vstatic[grid.variant[[i]]])
-        return float(m["df_pinion"][0])
+        return float(df_pinion[pos[(i, b)]])
 
     for j in sorted(jumps_raw, key=lambda j: (j["row"], BRANCH_ORDER[j["branch"]])):
         lab = grid.labels.iloc[j["row"]]

@@ -1,9 +1,9 @@
 """The Dask backend of :func:`dytem_fast.store.run_sweep`: chunks of grid points as tasks.
 
-What travels: each task gets the *slice of the flattened grid* for its chunk (the
-kernel's parameter rows, initial states, table ids: about 0.4 kB a point, so 0.2-8 MB a
-task) and the concatenated mesh tables (embedded when small, else scattered once to
-every worker). The worker wraps them in a :class:`~dytem_fast.sweeper.Grid` and calls
+What travels: each task gets the compact grid of its chunk (:meth:`Grid.subset`: the
+kernel's inputs once per system variant, and per point only its variant index and mesh
+frequency, 16 B) and the concatenated mesh tables (embedded when small, else scattered
+once to every worker). The worker wraps them in a :class:`~dytem_fast.sweeper.Grid` and calls
 ``sweeper.run_grid`` with N threads over the GIL-free kernel; it returns only the raw
 reductions and status codes (0.3 kB a point). The client turns them into rows and writes
 the chunk's Parquet part (workers need neither the sweep file, nor its system files, nor

@@ -30,6 +30,8 @@ amplitude is set by that ratio (STE peak-to-peak W0 (1/k_s - 1/k_d): 3.8 um for 
 
 from __future__ import annotations
 
+import functools
+
 from .errors import ValidationError
 from .mesh.table import MeshTable
 from .system import GearSystem
@@ -87,6 +89,17 @@ def kubo_gears():
                                youngs_modulus2=EFFECTIVE_MODULUS)
 
 
+@functools.lru_cache(maxsize=None)
+def _mesh_table(mesh: str, w0: float) -> MeshTable:
+    """The presets' mesh table (the same for A-E): built once and shared (tables are
+    immutable), so a sweep over the presets packs, caches and hashes it once."""
+    if mesh == "geometry":
+        return MeshTable.from_geometry(kubo_gears(), w0)
+    if mesh == "rectangular":
+        return MeshTable.rectangular(MEAN_MESH_STIFFNESS, CONTACT_RATIO, STIFFNESS_RATIO, w0)
+    raise ValidationError("mesh", mesh, "must be 'geometry' or 'rectangular'")
+
+
 def ozguven1991(name: str, mesh: str = "geometry") -> GearSystem:
     """System ``name`` ("A".."E", or "ozguven1991-A".."-E") of the paper, in SI units,
     with the mesh ``"geometry"`` (default) or ``"rectangular"`` (module docstring)."""
@@ -98,12 +111,7 @@ def ozguven1991(name: str, mesh: str = "geometry") -> GearSystem:
     kb, kt1, kt2, cb = TABLE2[key]
     torque = 954.8 * _TORQUE
     w0 = torque / BASE_RADIUS
-    if mesh == "geometry":
-        table = MeshTable.from_geometry(kubo_gears(), w0)
-    elif mesh == "rectangular":
-        table = MeshTable.rectangular(MEAN_MESH_STIFFNESS, CONTACT_RATIO, STIFFNESS_RATIO, w0)
-    else:
-        raise ValidationError("mesh", mesh, "must be 'geometry' or 'rectangular'")
+    table = _mesh_table(mesh, w0)
     return GearSystem(
         inertia_drive=0.051 * _INERTIA,
         inertia_pinion=0.0102 * _INERTIA,
