@@ -66,6 +66,7 @@ def main(quick: bool = False) -> C.Report:
                      "growth bytes / point": (out["peak"] - out["rss_before"]) / n,
                      "peak reset": out["reset"], "all ok": out["ok"]})
     rep.table("Sweeps in fresh interpreters (system C)", rows)
+    rep.require("memory sweeps: every point ok", all(bool(r["ok"]) for r in res))
     a, b = res[0], res[1]
     if len(res) > 2:
         c = res[2]

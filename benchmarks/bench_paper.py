@@ -21,9 +21,6 @@ def main(quick: bool = False) -> C.Report:
     if quick:
         rep.note("skipped in quick mode (the full job takes tens of seconds)")
         return rep
-    if not spec.exists() or not (C.ROOT / "dytem_fast" / "cli.py").exists():
-        rep.note(f"{spec.name} or dytem_fast/cli.py missing: not measured")
-        return rep
     exe = shutil.which("dytem")
     cmd = [exe] if exe else [sys.executable, "-c", "from dytem_fast.cli import main; main()"]
     with tempfile.TemporaryDirectory(prefix="dytem-paper-") as tmp:
@@ -48,6 +45,7 @@ def main(quick: bool = False) -> C.Report:
     if proc.returncode != 0:
         rep.note("stderr tail: " + proc.stderr.strip()[-600:].replace("\n", " | "))
     rep.require("paper job exits 0", proc.returncode == 0)
+    rep.require("paper job: every point ok", bad == 0)
     rep.target("paper job wall time", wall, TARGET_S, higher=False, unit=" s")
     return rep
 

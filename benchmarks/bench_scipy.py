@@ -490,7 +490,8 @@ def main(quick: bool = False) -> C.Report:
     rep.target("points where kernel accuracy is equal or better than scipy RK45", float(sum(acc_ok)),
                float(len(acc_ok)), detail=f"kernel err <= scipy err, or kernel err <= 10 rtol; "
                                           f"of {len(acc_ok)} points")
-    worst_x = max(r["max |W_kernel - W_scipy| / W0 (all outputs)"] for r in xcheck_rows)
+    # np.max, not max(): a NaN (outputs of different lengths) must fail the check
+    worst_x = float(np.max([r["max |W_kernel - W_scipy| / W0 (all outputs)"] for r in xcheck_rows]))
     rep.target("cross-check: max |W_kernel - W_scipy| / W0 at rtol 1e-10", worst_x, 1e-6,
                higher=False, gross=1e-3)
     return rep

@@ -129,6 +129,13 @@ def main(quick: bool = False) -> C.Report:
              + _heaviest_imports(imp.stderr))
     rep.require("`dytem --version` does not import numba", not out["numba"])
     rep.require("`dytem --version` exits 0", out["exit"] == 0, out["output"][:60])
+    from dytem_fast import __version__  # (the package, not numba: imported after the child runs)
+
+    rep.require("`dytem --version` prints the version", __version__ in out["output"],
+                out["output"][:60])
+    if exe:
+        rep.require("the `dytem` script exits 0 and prints the version",
+                    p.returncode == 0 and __version__ in p.stdout, p.stdout.strip()[:60])
     rep.target("`dytem --version` wall / `python -c pass`", wall / base, 5.0, higher=False,
                unit="x")
     return rep

@@ -366,6 +366,7 @@ def test_cli_exits_2_with_the_message(tmp_path, case):
     res = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "never.parquet")]
                         if key != "output" else ["sweep", str(path)])
     assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output, res.output  # (the line below reads (A and B) or C)
     assert "Traceback" not in res.output and res.exception is None or isinstance(res.exception, SystemExit)
     line = [ln for ln in res.output.splitlines() if ln.startswith("error: ")]
     assert line and key.rsplit(".", 1)[-1] in line[0].split(" = ")[0], res.output

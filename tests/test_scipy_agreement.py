@@ -228,6 +228,9 @@ def test_kernel_rhs_matches_reference_in_every_regime(presets, Ref, case, method
             want = ref.rhs(t, yr)
             got = np.array([yr[1], s.base_radius_pinion * dy[3] - s.base_radius_gear * dy[5]])
             assert np.all(dy[6:] == 0) and dy[0] == dy[1] == 0
+            # the kernel's own position derivatives, not the copy above, against the reference
+            np.testing.assert_allclose(s.base_radius_pinion * dy[2] - s.base_radius_gear * dy[4],
+                                       want[0], rtol=1e-12, atol=1e-15)
         else:
             yr = y
             want = ref.rhs(t, yr)
