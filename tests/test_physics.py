@@ -89,6 +89,39 @@ def test_static_equilibrium(presets, name, model, solver):
 FRF_SPEEDS = [4000.0, 8000.0, 10650.0, 13000.0, 16000.0]
 
 
+def _linear_response(s, Ref, rpm):
+    """(reference model, W0, forcing amplitude, DTE amplitude, mesh-force amplitude) of
+    the linearised system driven by the table's cosine STE (see the test below)."""
+    ref = Ref(s, rpm)
+    k = s.mesh.mean_stiffness
+    w0 = s.static_load
+    te = s.mesh.static_te
+    amp = 0.5 * (te.max() - te.min()) * np.sinc(1.0 / s.mesh.samples) ** 2
+    M, K, C, g = ref.matrices(k)
+    w = 2 * math.pi * ref.fm
+    Q = np.linalg.solve(K - w * w * M + 1j * w * C, g * k * amp)
+    x_amp = abs(ref.R1 * Q[1] - ref.R2 * Q[2])
+    c_mesh = 2 * ref.zeta * math.sqrt(k * ref.me)
+    w_amp = abs(k * (g @ Q - amp) + 1j * w * c_mesh * (g @ Q))
+    return ref, w0, amp, x_amp, w_amp
+
+
+@pytest.mark.parametrize("rpm", [4000.0, 10650.0])
+def test_linear_frequency_response_fixed_step(linear_c, Ref, rpm):
+    """The fixed-step solver (8 substeps per output, 100 outputs per cycle) against the
+    same analytic response, away from and at the mesh resonance: an independent check of
+    the fixed mode (its own convergence test compares it with itself). Tolerances as
+    below (1e-4 RMS, 1e-3 peaks): the step error, (w h)^5 with w h <= 0.03, is far below."""
+    s = linear_c
+    ref, w0, amp, x_amp, w_amp = _linear_response(s, Ref, rpm)
+    r = simulate(s, rpm, settle_cycles=int(math.ceil(0.03 * ref.fm)), record_cycles=10,
+                 points_per_cycle=100, solver="fixed", substeps=8, history=False)
+    m = r.metrics
+    assert m["status"] == "ok" and m["separation_fraction"] == 0
+    assert m["dte_rms"] * math.sqrt(2) == pytest.approx(x_amp, rel=1e-4)
+    assert m["max_mesh_force"] - w0 == pytest.approx(w_amp, rel=1e-3)
+
+
 @pytest.mark.parametrize("rpm", FRF_SPEEDS)
 def test_linear_frequency_response(linear_c, Ref, rpm):
     """Constant stiffness k, STE x_s = W0/k + A cos(w t), in contact throughout: the
@@ -109,17 +142,7 @@ def test_linear_frequency_response(linear_c, Ref, rpm):
     force max and min about W0.
     """
     s = linear_c
-    ref = Ref(s, rpm)
-    k = s.mesh.mean_stiffness
-    w0 = s.static_load
-    te = s.mesh.static_te
-    amp = 0.5 * (te.max() - te.min()) * np.sinc(1.0 / s.mesh.samples) ** 2
-    M, K, C, g = ref.matrices(k)
-    w = 2 * math.pi * ref.fm
-    Q = np.linalg.solve(K - w * w * M + 1j * w * C, g * k * amp)
-    x_amp = abs(ref.R1 * Q[1] - ref.R2 * Q[2])
-    c_mesh = 2 * ref.zeta * math.sqrt(k * ref.me)
-    w_amp = abs(k * (g @ Q - amp) + 1j * w * c_mesh * (g @ Q))
+    ref, w0, amp, x_amp, w_amp = _linear_response(s, Ref, rpm)
     assert w_amp < 0.5 * w0  # far from separation: the linear model applies
 
     r = simulate(s, rpm, settle_cycles=int(math.ceil(0.03 * ref.fm)), record_cycles=10,
