@@ -233,7 +233,7 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
     Finished parts of the grid are written as they complete, so an interrupted run
     (Ctrl-C, a crash) keeps them, and `--resume` computes only the rest."""
     from .config import load_sweep
-    from .store import IncompleteSweep, run_sweep, staging_dir
+    from .store import IncompleteSweep, iter_parts, run_sweep, staging_dir
 
     spec = load_sweep(sweep_file)
     out = output or spec.output
@@ -257,7 +257,7 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
                           confirm=confirm)
     except (KeyboardInterrupt, IncompleteSweep) as exc:
         staging = staging_dir(Path(out).absolute())
-        done = len(store.iter_parts(staging)) if staging.is_dir() else 0
+        done = len(iter_parts(staging)) if staging.is_dir() else 0
         why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc}"
         typer.echo(f"{why}\n{done} complete parts are kept in {staging}; rerun with --resume "
                    "to compute only the rest", err=True)

@@ -2,7 +2,6 @@
 paper's qualitative findings (MODEL.md section 9) on a coarse speed grid."""
 
 import numpy as np
-import pandas as pd
 import pytest
 
 from dytem_fast import simulate, sweep

@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .tableau import A, B, C, E, P
+from .tableau import A, C, E, P
 
 # fastmath off: it drops NaN checks. error_model="numpy": a division by zero gives inf/nan
 # (caught as status NON_FINITE) instead of raising, as a kernel must, and lets LLVM inline
