@@ -95,6 +95,34 @@ def modes(system: str = typer.Argument(..., help="Preset name (ozguven1991-A .. 
         typer.echo(f"{i + 1:>4} {w:>14.1f} {w / 2 / np.pi:>11.2f} {n_mesh[i]:>18.0f} {n_half[i]:>20.0f}  {dof}")
 
 
+# ------------------------------------------------------------------------ init
+@app.command()
+@_guard
+def init(name: str = typer.Argument(..., help="Name of the new study: writes NAME.toml and NAME_sweep.toml."),
+         directory: Path = typer.Option(Path("."), "--dir", help="Folder to write into.")):
+    """Write a starter system file (every key, commented, with units: a 30/45 pair on
+    its own shafts and bearings) and a sweep file that runs it; edit, then `dytem sweep`."""
+    from importlib.resources import files
+
+    from .errors import ValidationError
+
+    stem = Path(name).name
+    if not stem or stem != name or stem.endswith(".toml"):
+        raise ValidationError("NAME", name, "must be a plain name without folders or .toml (use --dir)")
+    if not directory.is_dir():
+        raise ValidationError("--dir", str(directory), "is not a folder")
+    system_file, sweep_file = directory / f"{stem}.toml", directory / f"{stem}_sweep.toml"
+    for path in (system_file, sweep_file):
+        if path.exists():
+            raise ValidationError("NAME", name, f"{path} exists; choose another name (nothing written)")
+    templates = files("dytem_fast") / "templates"
+    system_file.write_text(templates.joinpath("system.toml").read_text())
+    sweep_text = templates.joinpath("sweep.toml").read_text()
+    sweep_file.write_text(sweep_text.replace("SYSTEM_NAME", stem).replace("SYSTEM_FILE", system_file.name))
+    typer.echo(f"wrote {system_file} and {sweep_file}; next: dytem mesh {system_file}, "
+               f"dytem sweep {sweep_file}")
+
+
 # ------------------------------------------------------------------------- run
 @app.command()
 @_guard
@@ -276,13 +304,16 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
 @_guard
 def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or gear TOML ([gears] table and static_load)."),
          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the table (.parquet or .csv)."),
-         plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of stiffness, STE, load share and root stress.")):
-    """The mesh excitation: gear geometry summary, mean stiffness, STE peak-to-peak."""
+         plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of stiffness, STE, load share and root stress."),
+         report: Optional[Path] = typer.Option(None, "--report", help="Write the stiffness comparison with ISO 6336-1 and the single-pair stiffness curve (.json).")):
+    """The mesh excitation: gear geometry summary, mean stiffness, STE peak-to-peak, and the
+    potential-energy stiffness beside ISO 6336-1 method B (c'_th, c', c_gamma_alpha)."""
     import numpy as np
 
-    from .config import load_mesh
+    from .config import load_mesh_and_system
+    from .iso6336 import mesh_report
 
-    table = load_mesh(source)
+    table, system = load_mesh_and_system(source)
     if table.rebuild is not None and table.rebuild[0] == "from_geometry":
         pair = table.rebuild[1]["pair"]
         typer.echo("gear geometry (SI units, path points A-E from the pinion's tangent point T1):")
@@ -300,6 +331,22 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
     typer.echo(f"  1 / mean compliance         {table.mean_compliance_stiffness:.6g} N/m")
     typer.echo(f"  stiffness min / max         {table.mesh_stiffness.min():.6g} / {table.mesh_stiffness.max():.6g} N/m")
     typer.echo(f"  STE peak-to-peak            {np.ptp(table.static_te):.6g} m")
+    rep = mesh_report(table, system)
+    if rep is not None:
+        _print_iso(rep)
+    if report is not None:
+        import json
+
+        if report.suffix != ".json":
+            from .errors import ValidationError
+
+            raise ValidationError("--report", str(report), "the report is written as a .json file")
+        if rep is None:
+            from .errors import ValidationError
+
+            raise ValidationError("--report", str(report), "needs a mesh computed from gear geometry ([gears])")
+        report.write_text(json.dumps(rep, indent=1))
+        typer.echo(f"report: {report}")
     if output is not None:
         table.write(output)
         typer.echo(f"table: {output}")
@@ -311,20 +358,47 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
         typer.echo(f"figure: {plot}")
 
 
+def _print_iso(rep: dict) -> None:
+    """The stiffness block of `dytem mesh`: potential energy beside ISO 6336-1 method B."""
+    typer.echo(f"stiffness (potential energy) beside ISO 6336-1:2006 method B, material E1 = "
+               f"{rep['youngs_modulus1 [Pa]']:.6g} Pa, E2 = {rep['youngs_modulus2 [Pa]']:.6g} Pa, "
+               f"nu = {rep['poisson1 [-]']:g} / {rep['poisson2 [-]']:g}, face width {rep['face_width [m]']:.6g} m:")
+    rows = [("single-pair stiffness max", rep["single_pair_max [N/m]"], "N/m"),
+            ("  per face width", rep["single_pair_max_per_width [N/(mm.um)]"], "N/(mm.um)"),
+            ("mean mesh stiffness per face width", rep["mean_mesh_stiffness_per_width [N/(mm.um)]"], "N/(mm.um)"),
+            ("ISO c'_th (steel)", rep["iso_c_th [N/(mm.um)]"], "N/(mm.um)"),
+            ("ISO c'", rep["iso_c_single [N/(mm.um)]"], "N/(mm.um)"),
+            ("ISO c_gamma_alpha", rep["iso_c_gamma_alpha [N/(mm.um)]"], "N/(mm.um)"),
+            ("  C_M, C_R, C_B", f"{rep['iso_C_M [-]']:g}, {rep['iso_C_R [-]']:.6g}, {rep['iso_C_B [-]']:.6g}", ""),
+            ("  line load F_t K_A / b", rep["iso_line_load [N/mm]"], "N/mm"),
+            ("  load factor (< 100 N/mm)", rep["iso_load_factor [-]"], "-"),
+            ("  material factor E/E_st", rep["iso_material_factor E/E_st [-]"], "-"),
+            ("  contact ratio eps_alpha", rep["iso_contact_ratio [-]"], "-"),
+            ("mean / (c_gamma_alpha / C_M) - 1", rep["mean / (c_gamma_alpha / C_M) - 1 [-]"], "-"),
+            ("mean / c_gamma_alpha - 1", rep["mean / c_gamma_alpha - 1 [-]"], "-")]
+    if "iso_n_E1 [rev/min]" in rep:
+        rows += [("ISO m_red", rep["iso_m_red [kg/mm]"], "kg/mm"),
+                 ("ISO resonance speed n_E1", rep["iso_n_E1 [rev/min]"], "rev/min")]
+    for label, val, unit in rows:
+        typer.echo(f"  {label:<34} {val if isinstance(val, str) else _fmt(float(val), unit)}")
+
+
 # ------------------------------------------------------------------------ plot
 @app.command()
 @_guard
 def plot(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`."),
          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Figure file (.png, .pdf, .svg); default beside the results."),
-         title: Optional[str] = typer.Option(None, help="Figure title.")):
-    """Dynamic factor against pinion speed (pinion and gear panels), or heat maps for a
-    speed x parameter sweep."""
+         title: Optional[str] = typer.Option(None, help="Figure title."),
+         x: str = typer.Option("rpm", "--x", help="Speed axis: rpm (pinion speed) or resonance_ratio (ISO 6336-1 N = n1/n_E1)."),
+         kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors.")):
+    """Dynamic factor against pinion speed (pinion and gear panels) with the ISO 6336-1
+    K_v of the same points, or heat maps for a speed x parameter sweep."""
     from .plots import plot_results
     from .results import read_results
 
     df = read_results(results)
     out = output or results.with_suffix(".png")
-    plot_results(df, out, title=title)
+    plot_results(df, out, title=title, x=x, kv=kv)
     typer.echo(f"figure: {out}")
 
 
@@ -344,13 +418,16 @@ def peaks(results: Path = typer.Argument(..., help="Results file or dataset fold
     df = read_results(results)
     table = find_peaks(df, rpm_min=rpm_min, rpm_max=rpm_max)
     units = df.attrs.get("units", {})
-    fmt = {c: ("{:.0f}".format if c.endswith("_rpm") else "{:.4g}".format)
+    fmt = {c: ("{:.0f}".format if c.endswith("_rpm") or c == "n_E1" else "{:.4g}".format)
            for c in table.columns if table[c].dtype.kind == "f"}
-    heads = [c if c.endswith(("_max", "_rpm")) or c in ("jump", "points", "failed", "unsettled")
+    heads = [c if c.endswith(("_max", "_rpm")) or c in ("jump", "points", "failed", "unsettled", "n_E1")
              or units.get(c, "-") == "-" else f"{c} ({units[c]})" for c in table.columns]
     with pd.option_context("display.width", 250, "display.max_columns", 40):
         typer.echo(table.to_string(index=False, formatters=fmt, header=heads))
     typer.echo("df_*_max, jump: dynamic factor (-); df_*_rpm, jump_rpm, unsettled: pinion speed (rev/min)")
+    if "kv_iso_max" in table:
+        typer.echo("kv_iso_max: ISO 6336-1 method B K_v (-), first reached at kv_iso_rpm; n_E1: ISO resonance "
+                   "speed (rev/min)")
 
 
 def main():

@@ -70,52 +70,170 @@ def read_toml(path: str | Path) -> tuple[dict, str]:
 
 
 # ------------------------------------------------------------------------ systems
+#: top-level keys of a system file besides the override names (system.OVERRIDES)
+SYSTEM_TABLES = ("preset", "name", "mesh", "gears", "iso")
+#: GearSystem fields that a [gears] table defines (given again, they must be equal)
+GEAR_DEFINED = ("teeth_pinion", "teeth_gear", "base_radius_pinion", "base_radius_gear")
+
+
 def system_from_mapping(data: dict, base_dir: Path | None = None, where: str = ""):
-    """A GearSystem from a parsed system mapping (see the module docstring)."""
+    """A GearSystem from a parsed system mapping (see the module docstring).
+
+    Precedence: the preset, then what ``[gears]`` defines (teeth and base radii; the
+    gear inertias and masses where densities are given), then the keys of the file. Teeth
+    and base radii given again must equal the gears' (the error names both values);
+    the inertias and masses of the file win over the gear bodies. The mesh is computed at
+    W0 = drive_torque / base_radius_pinion of the system actually built.
+    """
     from .presets import preset
-    from .system import _FIELDS, OVERRIDES, GearSystem
+    from .system import _MESH_OVERRIDES, OVERRIDES
 
     data = dict(data)
     pre = data.pop("preset", None)
     name = data.pop("name", None)
     mesh_spec = data.pop("mesh", None)
     gears_spec = data.pop("gears", None)
+    iso_spec = data.pop("iso", None)
     for key in data:
         if key not in OVERRIDES:
             raise ValidationError(f"{where}{key}", data[key],
-                                  f"unknown key; known: preset, name, mesh, gears, {', '.join(sorted(OVERRIDES))}")
+                                  f"unknown key; known: {', '.join(SYSTEM_TABLES)}, {', '.join(sorted(OVERRIDES))}")
+    mesh_changes = {k: data.pop(k) for k in _MESH_OVERRIDES if k in data}
+    base = None
     if pre is not None:
         if not isinstance(pre, str):
             raise ValidationError(f"{where}preset", pre, "must be a preset name such as 'ozguven1991-C'")
-        system = preset(pre)
-        if mesh_spec is not None or gears_spec is not None:
-            w0 = to_si(data.get("drive_torque", system.drive_torque), "N*m", f"{where}drive_torque") \
-                / system.base_radius_pinion
-            system = system.with_mesh(_mesh_from_mapping(mesh_spec, gears_spec, w0, base_dir, where))
-        system = system.replace(**data) if data else system
+        base = preset(pre)
+    if base is not None and mesh_spec is None and gears_spec is None:
+        # a preset with overrides (its mesh rebuilt by replace() where the load changes)
+        changes = {**data, **mesh_changes}
+        system = base.replace(**changes) if changes else base
     else:
-        required = [f for f, (_, rule) in _FIELDS.items() if not rule.endswith("?")
-                    and f not in ("shaft_damping_ratio", "mesh_damping_ratio", "backlash")]
-        values = {}
-        for key, val in data.items():
-            unit, targets = OVERRIDES[key]
-            for t in targets:
-                values[t] = val if _FIELDS[t][1] == "int" else to_si(val, unit, f"{where}{key}")
-        missing = [f for f in required if f not in values]
-        if missing:
-            raise ValidationError(f"{where}{missing[0]}", None,
-                                  f"missing (no preset given); also needed: {', '.join(missing[1:]) or '-'}")
-        if mesh_spec is None and gears_spec is None:
-            raise ValidationError(f"{where}mesh", None, "missing: a [mesh] table (or a preset) is needed")
-        w0 = values["drive_torque"] / values["base_radius_pinion"]
-        values["mesh"] = _mesh_from_mapping(mesh_spec, gears_spec, w0, base_dir, where)
-        system = GearSystem(**values)
+        system = _system_from_parts(base, data, mesh_spec, gears_spec, mesh_changes, base_dir, where)
+    if iso_spec is not None or system.iso is not None:
+        system = _with_iso(system, iso_spec, where)
     if name is not None:
         system = system.replace(name=str(name))
     return system
 
 
+def _system_from_parts(base, data: dict, mesh_spec, gears_spec, mesh_changes: dict, base_dir, where: str):
+    """A system from a preset (or None), its file's keys and its [mesh] / [gears] tables."""
+    from .mesh.build import geometry_from_mapping
+    from .system import _FIELDS, OVERRIDES, GearSystem
+
+    gear = geometry_from_mapping(gears_spec) if gears_spec is not None else None
+    if gear is not None and isinstance(mesh_spec, dict) and mesh_spec.get("kind", "geometry") != "geometry":
+        raise ValidationError(f"{where}gears", "[gears]",
+                              f"has no effect with mesh.kind = {mesh_spec['kind']!r} (the mesh is not computed "
+                              "from the gears); remove it, or the [mesh] table")
+    values: dict = {}
+    if base is not None:
+        values = {f: getattr(base, f) for f in _FIELDS}
+        values["name"] = base.name
+    explicit: dict = {}
+    for key, val in data.items():
+        unit, targets = OVERRIDES[key]
+        for t in targets:
+            explicit[t] = val if _FIELDS[t][1] == "int" else to_si(val, unit, f"{where}{key}")
+    if gear is not None:
+        derived = gear_system_fields(gear)
+        for key in GEAR_DEFINED:
+            if key in explicit and not _same(explicit[key], derived[key]):
+                raise ValidationError(f"{where}{key}", explicit[key],
+                                      f"disagrees with [gears], which gives {derived[key]:.10g}"
+                                      f"{'' if key.startswith('teeth') else ' m'}; give it once (leave it out)")
+        values.update(derived)
+    values.update(explicit)
+    if base is None:
+        required = [f for f, (_, rule) in _FIELDS.items() if not rule.endswith("?")
+                    and f not in ("shaft_damping_ratio", "mesh_damping_ratio", "backlash")]
+        missing = [f for f in required if f not in values]
+        if missing:
+            hint = "" if gear is not None else " (a [gears] table gives teeth and base radii)"
+            raise ValidationError(f"{where}{missing[0]}", None,
+                                  f"missing (no preset given); also needed: {', '.join(missing[1:]) or '-'}{hint}")
+        if mesh_spec is None and gear is None:
+            raise ValidationError(f"{where}mesh", None, "missing: a [mesh] table (or a preset) is needed")
+    w0 = values["drive_torque"] / values["base_radius_pinion"]
+    values["mesh"] = _mesh_from_mapping(mesh_spec, gear, w0, base_dir, where)
+    system = GearSystem(**values)
+    if gear is not None and gear.modifications is not None:
+        _check_relief_once(mesh_changes, gear.modifications, where)
+    if mesh_changes:
+        system = system.replace(**mesh_changes)
+    web = _blank_factor(gear) if gear is not None else None
+    if web is not None:
+        from .iso6336 import IsoOptions
+
+        system = system.replace(iso=IsoOptions(C_R=web))
+    return system
+
+
+def _same(a: float, b: float) -> bool:
+    """Equal within 1e-9 relative: a value typed again from the same drawing."""
+    return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=0.0)
+
+
+def gear_system_fields(gear) -> dict:
+    """The GearSystem fields that a validated [gears] table (mesh.build.GearSpec) defines:
+    teeth, base radii, and the inertias and masses of the gears that have a body."""
+    pair = gear.pair
+    out = {"teeth_pinion": pair.z1, "teeth_gear": pair.z2,
+           "base_radius_pinion": pair.gear(1).base_radius, "base_radius_gear": pair.gear(2).base_radius}
+    for i, which in ((1, "pinion"), (2, "gear")):
+        body = gear.bodies[i - 1]
+        if body is not None:
+            out[f"mass_{which}"], out[f"inertia_{which}"] = body.mass_inertia(pair, i)
+    return out
+
+
+def _blank_factor(gear) -> float | None:
+    """ISO 6336-1 C_R of the pair's bodies: the smaller of the two gears' (None: solid blanks)."""
+    from .iso6336 import blank_factor
+
+    pair, factors = gear.pair, []
+    for i, body in enumerate(gear.bodies, start=1):
+        if body is not None and body.web_thickness is not None:
+            factors.append(blank_factor(body.web_thickness, pair.face_width, body.rim_thickness(pair, i),
+                                        pair.module))
+    return min(factors) if factors else None
+
+
+def _check_relief_once(mesh_changes: dict, mods, where: str) -> None:
+    """A tip relief given both as a key (tip_relief, tip_relief_pinion, ...) and in
+    [gears.modifications] must be the same amount."""
+    for gear_name in ("pinion", "gear"):
+        relief = getattr(mods, gear_name)
+        for key in (f"tip_relief_{gear_name}", "tip_relief"):
+            if key in mesh_changes and relief is not None:
+                amount = to_si(mesh_changes[key], "m", f"{where}{key}")
+                if not _same(amount, relief.amount):
+                    raise ValidationError(f"{where}{key}", mesh_changes[key],
+                                          f"disagrees with gears.modifications.{gear_name}.amount = "
+                                          f"{relief.amount:.6g} m; give the tip relief once")
+
+
+def _with_iso(system, iso_spec, where: str):
+    """The system with its [iso] options (ISO 6336-1 view; needs a geometry-based mesh)."""
+    from .iso6336 import IsoOptions
+
+    if iso_spec is None:
+        return system
+    rebuild = system.mesh.rebuild
+    if rebuild is None or rebuild[0] != "from_geometry":
+        raise ValidationError(f"{where}iso", "[iso]", "has no effect: the ISO 6336-1 view needs a mesh computed "
+                                                     "from gear geometry ([gears])")
+    opts = IsoOptions.from_mapping(iso_spec, where)
+    if opts.C_R is None and system.iso is not None and system.iso.C_R is not None:
+        import dataclasses
+
+        opts = dataclasses.replace(opts, C_R=system.iso.C_R)
+    return system.replace(iso=opts)
+
+
 def _mesh_from_mapping(spec, gears, static_load: float, base_dir, where: str):
+    """The mesh table of a [mesh] spec, or of the validated gears (mesh.build.GearSpec)."""
     from .mesh.table import MeshTable
 
     if spec is None:
@@ -158,11 +276,9 @@ def _mesh_from_mapping(spec, gears, static_load: float, base_dir, where: str):
                                   f"is not a readable mesh table ({type(exc).__name__}: {exc})") from None
         return table.at_load(static_load) if table.rebuild else _require_load(table, static_load, where)
     if kind == "geometry":
-        from .mesh.build import geometry_from_mapping
-
         if gears is None:
             raise ValidationError(f"{where}gears", None, "missing: mesh kind 'geometry' needs a [gears] table")
-        return geometry_from_mapping(gears).table(static_load)
+        return gears.table(static_load)
     kw = {}
     for key, val in spec.items():
         if key == "samples":
@@ -204,12 +320,18 @@ def load_system(spec: str | Path, base_dir: Path | None = None, key: str = "syst
 
 
 def load_mesh(spec: str | Path):
-    """The mesh table of a preset or system file, or of a gear file: a TOML file with a
-    ``[gears]`` table (modifications and errors nested in it, see
+    """The mesh table of a preset, system file or gear file (see :func:`load_mesh_and_system`)."""
+    return load_mesh_and_system(spec)[0]
+
+
+def load_mesh_and_system(spec: str | Path):
+    """(mesh table, system) of a preset or system file, or (mesh table, None) of a gear
+    file: a TOML file with a ``[gears]`` table (modifications and errors nested in it, see
     :func:`dytem_fast.mesh.build.geometry_from_mapping`) and ``static_load`` (N)."""
     s = str(spec)
     if not s.endswith(".toml"):
-        return load_system(s).mesh
+        system = load_system(s)
+        return system.mesh, system
     data, _ = read_toml(s)
     if "gears" in data and set(data) <= {"gears", "static_load"}:
         from .mesh.build import geometry_from_mapping
@@ -219,8 +341,9 @@ def load_mesh(spec: str | Path):
         w0 = to_si(data["static_load"], "N", "static_load")
         if w0 <= 0:
             raise ValidationError("static_load", data["static_load"], "must be > 0 (N)")
-        return geometry_from_mapping(data["gears"]).table(w0)
-    return system_from_mapping(data, Path(s).parent).mesh
+        return geometry_from_mapping(data["gears"]).table(w0), None
+    system = system_from_mapping(data, Path(s).parent)
+    return system.mesh, system
 
 
 # ------------------------------------------------------------------------- sweeps

@@ -16,10 +16,25 @@ FACTOR_NAMES = {"df_pinion": "dynamic factor, pinion (stress based)",
                 "df_force": "dynamic factor (force based)"}
 
 
-def _finish_speed_axes(axes, metrics, title, legend_size):
+#: speed axes of the dynamic-factor plots: column -> axis label
+SPEED_AXES = {"rpm": "pinion speed (rev/min)",
+              "resonance_ratio": "resonance ratio N = n1 / n_E1 (ISO 6336-1) (-)"}
+
+
+def _speed_column(df: pd.DataFrame, x: str) -> str:
+    from .errors import ValidationError
+
+    if x not in SPEED_AXES:
+        raise ValidationError("x", x, f"must be one of {', '.join(SPEED_AXES)}")
+    if x != "rpm" and (x not in df or not np.isfinite(df[x].to_numpy(float)).any()):
+        raise ValidationError("x", x, "the results have no ISO 6336-1 view (a mesh from [gears] is needed)")
+    return x
+
+
+def _finish_speed_axes(axes, metrics, title, legend_size, x: str = "rpm"):
     """Labels, grid, legend and title of the dynamic-factor-against-speed panels."""
     for ax, metric in zip(axes, metrics):
-        ax.set_xlabel("pinion speed (rev/min)")
+        ax.set_xlabel(SPEED_AXES[x])
         ax.set_ylabel(FACTOR_NAMES.get(metric, metric) + " (-)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=legend_size)
@@ -75,23 +90,33 @@ def _groups(df: pd.DataFrame, units: dict) -> list[tuple[str, pd.DataFrame]]:
 
 
 def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear"),
-                         title: str | None = None):
-    """Dynamic factor against pinion speed: one panel per metric (pinion, gear), one
-    curve per system / model / varied-parameter value. Failed points are left out."""
+                         title: str | None = None, x: str = "rpm", kv: bool = True):
+    """Dynamic factor against pinion speed (``x="rpm"``) or the ISO resonance ratio
+    (``x="resonance_ratio"``): one panel per metric (pinion, gear), one curve per system /
+    model / varied-parameter value, and, with ``kv``, the ISO 6336-1 method B K_v of the same
+    points dash-dotted in the curve's colour. Failed points are left out."""
     plt = _plt()
+    x = _speed_column(df, x)
     units = df.attrs.get("units", {})
     if axes is None:
         fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.2), sharey=True,
                                  squeeze=False)
         axes = axes[0]
     ok = df[df["status"].astype(str) == "ok"] if "status" in df else df
+    draw_kv = kv and "kv_iso" in ok and np.isfinite(ok["kv_iso"].to_numpy(float)).any()
     for ax, metric in zip(axes, metrics):
+        kv_labelled = False
         for label, sub in _groups(ok, units):
             style = "--" if "branch" in sub and (sub["branch"] == "down").all() else "-"
-            if "model" in sub and (sub["model"].astype(str) == "dyte").all():
+            dyte = "model" in sub and (sub["model"].astype(str) == "dyte").all()
+            if dyte:
                 style = ":"  # the gear-pair-only model, drawn over the 6-DOF curve
-            ax.plot(sub["rpm"], sub[metric], style, lw=1.4, label=label)
-    _finish_speed_axes(axes, metrics, title, 8)
+            line, = ax.plot(sub[x], sub[metric], style, lw=1.4, label=label)
+            if draw_kv and not dyte and np.isfinite(sub["kv_iso"].to_numpy(float)).any():
+                ax.plot(sub[x], sub["kv_iso"], "-.", lw=0.9, color=line.get_color(),
+                        label=None if kv_labelled else "K_v, ISO 6336-1 method B (dash-dot)")
+                kv_labelled = True
+    _finish_speed_axes(axes, metrics, title, 8, x)
     return axes
 
 
@@ -194,11 +219,13 @@ def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pin
     return ax
 
 
-def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None):
+def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: str = "rpm",
+                 kv: bool = True):
     """The natural figure of a result table: heat maps (pinion, gear) for a 2-D sweep of
     one system over speed x one parameter with more than 6 values, both branches of a
-    continuation sweep (a ``branch`` column: :func:`plot_branches`), else curves. Saves
-    to ``path`` when given; returns the Figure."""
+    continuation sweep (a ``branch`` column: :func:`plot_branches`), else curves (with the
+    ISO K_v and the speed axis ``x`` of :func:`plot_dynamic_factors`). Saves to ``path``
+    when given; returns the Figure."""
     plt = _plt()
     if "branch" in df.columns:  # a continuation sweep (issue 7)
         axes = plot_branches(df, title=title)
@@ -216,7 +243,7 @@ def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None):
             fig.suptitle(title)
         fig.tight_layout()
     else:
-        axes = plot_dynamic_factors(df, title=title)
+        axes = plot_dynamic_factors(df, title=title, x=x, kv=kv)
         fig = axes[0].figure
     if path is not None:
         fig.savefig(path, dpi=130)

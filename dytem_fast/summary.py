@@ -34,8 +34,11 @@ def peaks(df: pd.DataFrame, *, rpm_min: float | None = None, rpm_max: float | No
     (failed points left out), ``jump_rpm`` and ``jump`` (the speed after the largest change
     of ``df_pinion`` between neighbouring speeds, and that change), ``points``, ``failed``
     and ``unsettled`` (the speeds of points whose ``settled`` is false). ``rpm_min``,
-    ``rpm_max`` limit the speed range (e.g. to find a second, lower peak)."""
+    ``rpm_max`` limit the speed range (e.g. to find a second, lower peak). Where the table
+    has the ISO 6336-1 view (issue 10), also ``kv_iso_max`` and ``kv_iso_rpm`` (the first
+    speed of ISO's K_v maximum: the start of its main resonance range) and ``n_E1``."""
     d = df
+    iso = "kv_iso" in df and bool(np.isfinite(df["kv_iso"].to_numpy(float)).any())
     if rpm_min is not None:
         d = d[d["rpm"] >= rpm_min]
     if rpm_max is not None:
@@ -53,6 +56,11 @@ def peaks(df: pd.DataFrame, *, rpm_min: float | None = None, rpm_max: float | No
                 i = int(np.argmax(ok[f].to_numpy()))
                 row[f"{f}_max"] = float(ok[f].iloc[i])
                 row[f"{f}_rpm"] = float(ok["rpm"].iloc[i])
+        if iso and np.isfinite(ok["kv_iso"].to_numpy(float)).any():
+            i = int(np.nanargmax(ok["kv_iso"].to_numpy(float)))
+            row["kv_iso_max"] = float(ok["kv_iso"].iloc[i])
+            row["kv_iso_rpm"] = float(ok["rpm"].iloc[i])
+            row["n_E1"] = float(ok["n_E1"].iloc[i])
         if "df_pinion" in ok and len(ok) > 1:
             step = np.diff(ok["df_pinion"].to_numpy())
             i = int(np.argmax(np.abs(step)))

@@ -34,6 +34,10 @@ from .system import OVERRIDES, GearSystem, field_unit
 #: Units of the grid columns of a sweep result (metric units in METRIC_UNITS).
 GRID_UNITS = {"system": "-", "model": "-", "method": "-", "rpm": "rev/min",
               "mesh_frequency": "Hz", "message": "-"}
+#: The ISO 6336-1 view of every point (issue 10; NaN where the mesh is not computed from
+#: gear geometry): resonance speed n_E1 of the pair, resonance ratio N = n1/n_E1, and
+#: K_v by method B (dytem_fast.iso6336).
+ISO_UNITS = {"n_E1": "rev/min", "resonance_ratio": "-", "kv_iso": "-"}
 
 
 @dataclass
@@ -56,6 +60,7 @@ class Grid:
     vomega: np.ndarray  # (nv,) highest natural frequency of the variant (rad/s)
     tables: tuple  # concatenated mesh tables for run_block
     settings: Settings
+    viso: tuple = ()  # (nv,) dytem_fast.iso6336.IsoView of each variant, or None
 
     @property
     def size(self) -> int:
@@ -194,7 +199,9 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
     combos = list(itertools.product(*(vals for _, vals in groups))) or [()]
     # One kernel input row per system variant; per point only its variant and speed.
     nr = rpm_arr.size
-    label_parts, fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega = ([] for _ in range(8))
+    from .iso6336 import iso_view
+
+    label_parts, fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega, viso = ([] for _ in range(9))
     tables: list = []
     table_index: dict[int, int] = {}
     for name in names:
@@ -217,6 +224,7 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
             vtable.append(table_index[id(mesh)])
             vw0.append(sys_.static_load)
             vstatic.append(static_maxima(mesh, settings.points_per_cycle))
+            viso.append(iso_view(sys_))
             f = sys_.teeth_pinion * rpm_arr / 60.0  # GearSystem.mesh_frequency, vectorised
             fmesh.append(f)
             label_parts.append(pd.DataFrame({"system": name, "model": models[name],
@@ -227,7 +235,7 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
     return Grid(labels, np.repeat(np.arange(nv, dtype=np.int64), nr), np.concatenate(fmesh),
                 np.array(vparams), np.array(vy0s), np.array(vtable, dtype=np.int64),
                 np.array(vw0), np.array(vstatic, dtype=float), np.array(vomega),
-                _concat_tables(tables), settings)
+                _concat_tables(tables), settings, tuple(viso))
 
 
 def _concat_tables(tables):
@@ -321,7 +329,23 @@ def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFra
     labels = grid.labels[ran].reset_index(drop=True)
     st = status[ran]
     m = metrics_from_reductions(red[ran], st, grid.w0[ran], grid.static[ran])
+    m.update(iso_columns(grid.viso, grid.variant[ran], labels["rpm"].to_numpy()))
     return assemble(labels, m, st)
+
+
+def iso_columns(viso: tuple, variant: np.ndarray, rpm: np.ndarray) -> dict[str, np.ndarray]:
+    """The ISO_UNITS columns of points (variant index, pinion speed): n_E1, N = n1/n_E1 and
+    K_v method B of each point's variant (NaN where it has no ISO view)."""
+    out = {k: np.full(rpm.shape, np.nan) for k in ISO_UNITS}
+    for v in np.unique(variant) if len(viso) else ():
+        view = viso[v]
+        if view is None:
+            continue
+        rows = variant == v
+        out["n_E1"][rows] = view.n_E1
+        out["resonance_ratio"][rows] = rpm[rows] / view.n_E1
+        out["kv_iso"][rows] = view.kv(rpm[rows])
+    return out
 
 
 def assemble(labels: pd.DataFrame, metrics: dict, status: np.ndarray) -> pd.DataFrame:
@@ -347,6 +371,8 @@ def column_units(df: pd.DataFrame) -> dict[str, str]:
             units[col] = GRID_UNITS[col]
         elif col in METRIC_UNITS:
             units[col] = METRIC_UNITS[col]
+        elif col in ISO_UNITS:
+            units[col] = ISO_UNITS[col]
         elif col in OVERRIDES:
             units[col] = OVERRIDES[col][0] or "-"
         else:
@@ -414,6 +440,7 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
         tick = None if progress is None else (lambda d, t, o=start_row: progress(o + d, grid.size))
         red, status = run_grid(sub, threads=threads, block_size=block_size, progress=tick)
         m = metrics_from_reductions(red, status, sub.w0, sub.static)
+        m.update(iso_columns(grid.viso, sub.variant, grid.labels["rpm"].to_numpy()[rows]))
         if cols is None:
             cols = {k: np.empty(grid.size, dtype=v.dtype) for k, v in m.items()}
         for k, v in m.items():

@@ -102,6 +102,9 @@ class GearSystem:
     mesh_damping: float | None = None  # constant c_m (N s/m), overrides the ratio
     load_torque: float | None = None  # TL (N m); None: TD R2/R1
     name: str = ""
+    #: ISO 6336-1 options of the [iso] table (dytem_fast.iso6336.IsoOptions); None: defaults.
+    #: They change no simulated result, only the kv_iso column of sweeps.
+    iso: object | None = None
 
     def __post_init__(self):
         for fname, (unit, rule) in _FIELDS.items():
@@ -202,7 +205,7 @@ class GearSystem:
         fields: dict = {}
         mesh_changes: dict = {}
         for key, value in changes.items():
-            if key in ("mesh", "name"):
+            if key in ("mesh", "name", "iso"):
                 fields[key] = value
                 continue
             if key not in OVERRIDES:

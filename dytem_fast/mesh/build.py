@@ -8,6 +8,7 @@ load (:mod:`.stress`). :func:`geometry_from_mapping` reads the TOML tables.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,11 +76,13 @@ def from_geometry(pair: GearPair, static_load: float, *, modifications: Modifica
 
 @dataclass(frozen=True)
 class GearSpec:
-    """Validated gear data of a system file: the pair, its modifications and its errors."""
+    """Validated gear data of a system file: the pair, its modifications and its errors,
+    and the gear bodies (:mod:`.bodies`) where a density is given."""
 
     pair: GearPair
     modifications: Modifications | None = None
     errors: GearErrors | None = None
+    bodies: tuple = (None, None)
 
     def table(self, static_load: float, **options) -> MeshTable:
         """:func:`from_geometry` at ``static_load`` (N) with these gears."""
@@ -116,10 +119,14 @@ def geometry_from_mapping(gears: dict, modifications: dict | None = None, errors
             raise ValidationError(f"gears.{name}", gears[name], f"{name} given twice")
     modifications = gears.pop("modifications", modifications)
     errors = gears.pop("errors", errors)
+    from ..units import to_si
+    from .bodies import BODY_KEYS, bodies_from_mapping
+
+    body_values = {k: to_si(gears.pop(k), unit, f"gears.{k}") for k, unit in BODY_KEYS.items() if k in gears}
     pair = GearPair.from_mapping(gears)
     mods = modifications_from_mapping(modifications, pair) if modifications is not None else None
     errs = errors_from_mapping(errors, pair) if errors is not None else None
-    return GearSpec(pair, mods, errs)
+    return GearSpec(pair, mods, errs, bodies_from_mapping(body_values, pair))
 
 
 __all__ = ["from_geometry", "GearSpec", "geometry_from_mapping"]
@@ -160,5 +167,5 @@ def with_tip_relief(mesh: MeshTable, *, pinion: float | None = None,
         else:
             gear_no, diameter = starts[name]
             new[name] = TipRelief.from_diameter(float(amount), diameter, pair, gear_no)
-    kwargs["modifications"] = Modifications(**new)
+    kwargs["modifications"] = dataclasses.replace(mods, **new)  # root reliefs stay
     return from_geometry(static_load=mesh.static_load, **kwargs)

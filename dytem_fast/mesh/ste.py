@@ -93,19 +93,61 @@ class TipRelief:
 
 
 @dataclass(frozen=True)
+class RootRelief:
+    """Root relief of one gear: ``amount`` (m) at the start of the active profile (SAP),
+    ending at the involute roll angle ``start_roll_angle`` (rad, above the SAP),
+    ``e = C_f ((xi_s - xi) / (xi_s - xi_SAP))^p`` below it; ``shape`` "linear" or
+    "parabolic" (the mirror image of :class:`TipRelief`, ISO 21771:2007 profile
+    modifications)."""
+
+    amount: float
+    start_roll_angle: float
+    shape: str = "linear"
+
+    __post_init__ = TipRelief.__post_init__
+
+    def separation(self, roll, sap_roll: float) -> np.ndarray:
+        """Relief (m) at roll angles ``roll`` (rad) of a profile whose active part starts at ``sap_roll``."""
+        u = np.clip((self.start_roll_angle - np.asarray(roll, dtype=float))
+                    / (self.start_roll_angle - sap_roll), 0.0, None)
+        return self.amount * u ** SHAPES[self.shape]
+
+    @classmethod
+    def from_diameter(cls, amount: float, start_diameter: float, pair: GearPair, gear: int,
+                      shape: str = "linear") -> "RootRelief":
+        """Root relief ending at the diameter ``start_diameter`` (m) of gear ``gear`` (1 or 2)."""
+        tooth = pair.gear(gear)
+        d_sap = 2.0 * tooth.base_radius * math.hypot(1.0, sap_roll_angle(pair, gear))
+        if not d_sap < start_diameter < 2 * tooth.effective_tip_radius:
+            raise ValidationError("start_diameter", start_diameter,
+                                  f"must lie between the start of active profile ({d_sap:.6g} m) and the "
+                                  f"effective tip diameter of gear {gear}")
+        return cls(amount, float(tooth.roll_angle(0.5 * start_diameter)), shape)
+
+
+@dataclass(frozen=True)
 class Modifications:
-    """Profile modifications of the pair: tip relief on the pinion and/or the gear."""
+    """Profile modifications of the pair: tip relief (``pinion``, ``gear``) and root relief
+    (``pinion_root``, ``gear_root``) on either gear."""
 
     pinion: TipRelief | None = None
     gear: TipRelief | None = None
+    pinion_root: RootRelief | None = None
+    gear_root: RootRelief | None = None
 
     def check(self, pair: GearPair) -> None:
-        """Refuse a relief that starts at or beyond the end of the involute."""
+        """Refuse a tip relief that starts at or beyond the end of the involute, and a root
+        relief that ends at or below the start of the active profile."""
         for i, relief in ((1, self.pinion), (2, self.gear)):
             if relief is not None and relief.start_roll_angle >= tip_roll_angle(pair, i):
                 raise ValidationError("start_roll_angle", relief.start_roll_angle,
                                       f"the relief of gear {i} must start below its effective tip "
                                       f"(roll angle {tip_roll_angle(pair, i):.6g} rad)")
+        for i, relief in ((1, self.pinion_root), (2, self.gear_root)):
+            if relief is not None and relief.start_roll_angle <= sap_roll_angle(pair, i):
+                raise ValidationError("start_roll_angle", relief.start_roll_angle,
+                                      f"the root relief of gear {i} must end above its start of active "
+                                      f"profile (roll angle {sap_roll_angle(pair, i):.6g} rad)")
 
 
 @dataclass(frozen=True)
@@ -156,6 +198,15 @@ def tip_roll_angle(pair: GearPair, gear: int) -> float:
     return float(tooth.roll_angle(tooth.effective_tip_radius))
 
 
+def sap_roll_angle(pair: GearPair, gear: int) -> float:
+    """Roll angle (rad) at the start of the active profile of gear 1 or 2 (path point A for
+    the pinion, E for the gear)."""
+    p = pair.path
+    if gear == 1:
+        return p.A / pair.gear(1).base_radius
+    return (p.t1t2 - p.E) / pair.gear(2).base_radius
+
+
 def period_of(pair: GearPair, errors: GearErrors | None) -> int:
     """Table period in mesh cycles: 1 for identical teeth, lcm(z1, z2) otherwise."""
     return math.lcm(pair.z1, pair.z2) if errors is not None and errors.varies_per_tooth else 1
@@ -180,6 +231,10 @@ def separations(pair: GearPair, phi, entry, modifications: Modifications | None 
             e = e + modifications.pinion.separation(roll1, tip_roll_angle(pair, 1))
         if modifications.gear is not None:
             e = e + modifications.gear.separation(roll2, tip_roll_angle(pair, 2))
+        if modifications.pinion_root is not None:
+            e = e + modifications.pinion_root.separation(roll1, sap_roll_angle(pair, 1))
+        if modifications.gear_root is not None:
+            e = e + modifications.gear_root.separation(roll2, sap_roll_angle(pair, 2))
     if errors is not None:
         rb1, rb2, p = pair.gear(1).base_radius, pair.gear(2).base_radius, pair.path
         if errors.profile_slope1:
@@ -329,15 +384,19 @@ def engagement_load_share(pair: GearPair, static_load: float, xi, *,
 # ------------------------------------------------------------------------ mappings
 def modifications_from_mapping(d: dict, pair: GearPair) -> Modifications:
     """Modifications from a TOML ``[modifications]`` table: sub-tables ``pinion`` and/or
-    ``gear`` with ``amount`` (m or unit string), either ``start_roll_angle`` (rad or
-    string) or ``start_diameter`` (m or string), and ``shape`` ("linear"/"parabolic")."""
+    ``gear`` (tip relief) and ``pinion_root`` and/or ``gear_root`` (root relief), each with
+    ``amount`` (m or unit string), either ``start_roll_angle`` (rad or string) or
+    ``start_diameter`` (m or string: where the relief starts, towards the tip for tip
+    relief, towards the root for root relief), and ``shape`` ("linear"/"parabolic")."""
     if not isinstance(d, dict):
         raise ValidationError("modifications", d, "must be a table")
-    unknown = sorted(set(d) - {"pinion", "gear"})
+    unknown = sorted(set(d) - {"pinion", "gear", "pinion_root", "gear_root"})
     if unknown:
-        raise ValidationError(f"modifications.{unknown[0]}", d[unknown[0]], "unknown key; use pinion and gear")
+        raise ValidationError(f"modifications.{unknown[0]}", d[unknown[0]],
+                              "unknown key; use pinion, gear (tip relief), pinion_root, gear_root (root relief)")
     out = {}
-    for name, gear in (("pinion", 1), ("gear", 2)):
+    for name, gear in (("pinion", 1), ("gear", 2), ("pinion_root", 1), ("gear_root", 2)):
+        cls = RootRelief if name.endswith("_root") else TipRelief
         sub = d.get(name)
         if sub is None:
             continue
@@ -357,10 +416,10 @@ def modifications_from_mapping(d: dict, pair: GearPair) -> Modifications:
         shape = sub.get("shape", "linear")
         try:
             if "start_diameter" in sub:
-                relief = TipRelief.from_diameter(amount, to_si(sub["start_diameter"], "m", f"{prefix}.start_diameter"),
-                                                 pair, gear, shape)
+                relief = cls.from_diameter(amount, to_si(sub["start_diameter"], "m", f"{prefix}.start_diameter"),
+                                           pair, gear, shape)
             else:
-                relief = TipRelief(amount, to_si(sub["start_roll_angle"], "rad", f"{prefix}.start_roll_angle"), shape)
+                relief = cls(amount, to_si(sub["start_roll_angle"], "rad", f"{prefix}.start_roll_angle"), shape)
         except ValidationError as exc:
             raise ValidationError(f"{prefix}.{exc.key}", exc.value, exc.rule) from None
         out[name] = relief
@@ -401,6 +460,6 @@ def errors_from_mapping(d: dict, pair: GearPair) -> GearErrors:
     return errs
 
 
-__all__ = ["TipRelief", "Modifications", "GearErrors", "SteResult", "separations", "solve_load_sharing",
+__all__ = ["TipRelief", "RootRelief", "sap_roll_angle", "Modifications", "GearErrors", "SteResult", "separations", "solve_load_sharing",
            "loaded_ste", "engagement_load_share", "period_of", "tip_roll_angle",
            "modifications_from_mapping", "errors_from_mapping"]
