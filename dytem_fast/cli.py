@@ -129,7 +129,8 @@ def init(name: str = typer.Argument(..., help="Name of the new study: writes NAM
 def run(system: str = typer.Argument(..., help="Preset name or system TOML file."),
         rpm: float = typer.Option(..., "--rpm", help="Pinion speed (rev/min)."),
         output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the history (.parquet or .csv)."),
-        plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of mesh and bearing forces (.png, .pdf, .svg)."),
+        plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of the recording window: mesh force, DTE, bearing forces, shaft torques, contact regime shaded (.png, .pdf, .svg)."),
+        plot_x: str = typer.Option("cycles", "--plot-x", help="x axis of --plot: cycles (mesh cycles) or time (ms)."),
         method: str = typer.Option("ste", help="ste or approximate."),
         model: str = typer.Option("dytem", help="dytem (6 DOF) or dyte (gear pair only)."),
         start: str = typer.Option("steady", help="steady, transient or shooting (the periodic steady state by Newton's method, with its Floquet multipliers)."),
@@ -142,7 +143,7 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
         substeps: int = typer.Option(8, help="Steps per output interval (fixed solver).")):
     """Simulate one operating point and print its metrics."""
     from .config import load_system
-    from .kernel.pack import METRIC_UNITS
+    from .kernel.pack import METRIC_UNITS, order_units
     from .simulation import HISTORY_UNITS, simulate
 
     sys_ = load_system(system)
@@ -150,12 +151,13 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
                     settle_cycles=settle_cycles, record_cycles=record_cycles,
                     points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
                     substeps=substeps, history=output is not None or plot is not None)
+    units = {**METRIC_UNITS, **order_units(resp.settings.orders)}
     typer.echo(f"{sys_.name or system} at {rpm:g} rev/min "
                f"(mesh frequency {sys_.mesh_frequency(rpm):.6g} Hz, W0 = {sys_.static_load:.6g} N)")
     for key, val in resp.metrics.items():
         if key == "message" and not val:
             continue
-        typer.echo(f"  {key:<26} {_fmt(val, METRIC_UNITS.get(key, '-'))}")
+        typer.echo(f"  {key:<26} {_fmt(val, units.get(key, '-'))}")
     if output is not None:
         hist = resp.history
         if output.suffix == ".csv":
@@ -167,8 +169,9 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             write_results(hist, output, settings={"system": sys_.name, "rpm": rpm})
         typer.echo(f"history: {output} ({len(hist)} rows)")
     if plot is not None:
-        ax = resp.plot()
-        ax.figure.savefig(plot, dpi=130)
+        from .plots import provenance, save_figure
+
+        save_figure(resp.plot(x=plot_x), plot, provenance(system=system, rpm=f"{rpm:g}"))
         typer.echo(f"figure: {plot}")
     if not resp.ok:
         raise typer.Exit(1)
@@ -353,8 +356,10 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
     if plot is not None:
         from .plots import plot_mesh
 
-        axes = plot_mesh(table)
-        axes[0].figure.savefig(plot, dpi=130)
+        from .plots import provenance, save_figure
+
+        save_figure(plot_mesh(table, title=f"Mesh excitation of {source}: {table.source}"), plot,
+                    provenance(system=source))
         typer.echo(f"figure: {plot}")
 
 
@@ -390,16 +395,86 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Figure file (.png, .pdf, .svg); default beside the results."),
          title: Optional[str] = typer.Option(None, help="Figure title."),
          x: str = typer.Option("rpm", "--x", help="Speed axis: rpm (pinion speed) or resonance_ratio (ISO 6336-1 N = n1/n_E1)."),
-         kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors.")):
+         kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors."),
+         kind: str = typer.Option("auto", "--kind", help="auto, factors, heatmap, branches, orders (order amplitudes against speed) or waterfall (order spectrum of each speed)."),
+         signal: str = typer.Option("dte", "--signal", help="Orders and waterfall: dte (µm) or force (mesh force, N)."),
+         orders: Optional[str] = typer.Option(None, "--orders", help="Orders: the mesh orders drawn, e.g. 0.5,1,2,3 (default)."),
+         critical: Optional[str] = typer.Option(None, "--critical", help="Preset or system file: mark its Campbell critical speeds (orders 1, 2, 3; modes with >= 5 % mesh energy).")):
     """Dynamic factor against pinion speed (pinion and gear panels) with the ISO 6336-1
-    K_v of the same points, or heat maps for a speed x parameter sweep."""
+    K_v of the same points, heat maps for a speed x parameter sweep, the branches of a
+    continuation sweep, or the DTE / mesh-force order amplitudes (--kind)."""
     from .plots import plot_results
     from .results import read_results
 
     df = read_results(results)
     out = output or results.with_suffix(".png")
-    plot_results(df, out, title=title, x=x, kv=kv)
+    crossings = None
+    if critical is not None:
+        from .campbell import campbell
+        from .config import load_system
+
+        rpm = df["rpm"].to_numpy(float)
+        crossings = campbell(load_system(critical), _orders(orders) or (1.0, 2.0, 3.0),
+                             (0.0, float(rpm.max()))).crossings
+    plot_results(df, out, title=title, x=x, kv=kv, kind=kind, signal=signal,
+                 orders=_orders(orders), critical=crossings)
     typer.echo(f"figure: {out}")
+
+
+def _orders(text: str | None):
+    """'0.5,1,2' -> (0.5, 1.0, 2.0); None stays None."""
+    from .errors import ValidationError
+
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ValidationError("--orders", text, "must be numbers separated by commas, e.g. 1,2,3") from None
+    if not vals:
+        raise ValidationError("--orders", text, "must name at least one order")
+    return vals
+
+
+# -------------------------------------------------------------------- campbell
+@app.command()
+@_guard
+def campbell(system: str = typer.Argument(..., help="Preset name or system TOML file."),
+             orders: str = typer.Option("1,2,3", "--orders", help="Mesh orders, e.g. 0.5,1,2,3."),
+             rpm_min: float = typer.Option(0.0, help="Lowest pinion speed (rev/min)."),
+             rpm_max: Optional[float] = typer.Option(None, help="Highest pinion speed (rev/min); default 1.25 x the order-1 critical speed of the mesh mode."),
+             plot: Optional[Path] = typer.Option(None, "--plot", help="Write the Campbell diagram (.png, .pdf, .svg)."),
+             output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the crossings (.csv).")):
+    """Campbell (interference) diagram: the natural frequencies (at the mean mesh
+    stiffness, and the band between single- and double-contact stiffness) against pinion
+    speed, the mesh-order lines, and their crossings listed as critical speeds."""
+    from .campbell import campbell as compute, contact_stiffness
+    from .config import load_system
+    from .errors import ValidationError
+
+    sys_ = load_system(system)
+    c = compute(sys_, _orders(orders), None if rpm_max is None else (rpm_min, rpm_max))
+    k_lo, k_mean, k_hi = contact_stiffness(sys_)
+    typer.echo(f"{sys_.name or system}: z1 = {sys_.teeth_pinion}, mesh stiffness {k_lo:.4g} "
+               f"(single contact) / {k_mean:.4g} (mean) / {k_hi:.4g} (double contact) N/m; "
+               f"speeds {c.rpm_range[0]:g}-{c.rpm_range[1]:.0f} rpm")
+    typer.echo(f"{'order':>5} {'mode':>4} {'f (Hz)':>10} {'critical n1 (rpm)':>18} "
+               f"{'single-double contact (rpm)':>28} {'mesh energy':>11}  largest participation")
+    for _, r in c.crossings.iterrows():
+        typer.echo(f"{r['order']:>5g} {int(r['mode']):>4} {r['frequency']:>10.2f} {r['rpm']:>18.0f} "
+                   f"{r['rpm_single']:>13.0f} - {r['rpm_double']:<12.0f} {100 * r['mesh_energy']:>10.1f}%  {r['dof']}")
+    if c.crossings.empty:
+        typer.echo("  (no crossing in this speed range)")
+    if output is not None:
+        if output.suffix != ".csv":
+            raise ValidationError("--output", str(output), "the crossings are written as a .csv file")
+        c.crossings.to_csv(output, index=False)
+        typer.echo(f"crossings: {output}")
+    if plot is not None:
+        from .plots import plot_campbell, provenance, save_figure
+
+        save_figure(plot_campbell(c), plot, provenance(system=system))
+        typer.echo(f"figure: {plot}")
 
 
 # ----------------------------------------------------------------------- peaks

@@ -49,7 +49,7 @@ from .units import to_si
 MESH_KINDS = ("rectangular", "sinusoid", "file", "geometry")
 SETTINGS_KEYS = ("method", "model", "start", "settle_cycles", "record_cycles", "points_per_cycle",
                  "solver", "rtol", "atol", "substeps", "max_step", "max_steps",
-                 "locate_switches", "breakpoints")
+                 "locate_switches", "breakpoints", "orders")
 #: [settings] keys of continuation sweeps by shooting (issue 7, dytem_fast.continuation)
 CONTINUATION_KEYS = ("direction", "middle", "segments", "shooting")
 #: the grid-size limit above which the CLI asks for --yes

@@ -117,6 +117,10 @@ def read_results(path: str | Path) -> pd.DataFrame:
     df.attrs["sweep"] = meta.get("sweep")
     df.attrs["settings"] = meta.get("settings", {})
     df.attrs["version"] = meta.get("version")
+    df.attrs["results_path"] = str(path)
+    for key in ("content_hash", "sweep_path"):  # provenance of figures (dytem_fast.plots)
+        if meta.get(key):
+            df.attrs[key] = meta[key]
     if "jump_speeds" in meta:  # continuation sweeps (dytem_fast.continuation)
         df.attrs["jump_speeds"] = meta["jump_speeds"]
     return df

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from .kernel import dopri5 as K
-from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings, check_rpm,
+from .kernel.pack import (METRIC_UNITS, order_amplitudes, STATUS_MESSAGES, STATUS_NAMES, Settings, check_rpm,
                           dyte_nan, initial_state, metrics_from_reductions, params_vector,
                           static_maxima, table_arrays)
 from .system import GearSystem
@@ -55,11 +55,12 @@ class Response:
     def ok(self) -> bool:
         return self.metrics["status"] == "ok"
 
-    def plot(self, ax=None):
-        """Mesh force and bearing forces against contact point (the paper's Figs. 6-8)."""
+    def plot(self, axes=None, *, x: str = "cycles"):
+        """The recording window: mesh force, DTE, bearing forces, shaft torques, contact
+        regime shaded (:func:`dytem_fast.plots.plot_history`); returns the Figure."""
         from .plots import plot_history
 
-        return plot_history(self, ax=ax)
+        return plot_history(self, axes=axes, x=x)
 
 
 def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str = "dytem",
@@ -68,7 +69,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
              atol: float = 1e-12, substeps: int = 8, max_step: float = 0.25,
              max_steps: int | None = None, locate_switches: bool = True,
              breakpoints: bool = True, history: bool = True,
-             shooting: dict | None = None) -> Response:
+             shooting: dict | None = None, orders: int = 5) -> Response:
     """Simulate the gear system at pinion speed ``rpm`` (rev/min).
 
     method: ``"ste"`` (time-varying k_m and c_m, MODEL.md eq. 14) or ``"approximate"``
@@ -95,12 +96,16 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
     locate_switches, breakpoints: the discontinuity handling of the kernel (module
       docstring of :mod:`dytem_fast.kernel.dopri5`); on by default.
     history: keep the time history of the recording window.
+    orders: the metrics add the DTE and mesh-force amplitudes at the mesh orders 0.5, 1,
+      1.5, ..., ``orders`` over the recording window (``dte_order_1``, ``force_order_1_5``,
+      ...: :func:`dytem_fast.kernel.pack.order_amplitudes`); 0 for none.
     """
     settings = Settings(method=method, model=model, start=start, settle_cycles=settle_cycles,
                         record_cycles=record_cycles, points_per_cycle=points_per_cycle,
                         solver=solver, rtol=rtol, atol=atol, substeps=substeps,
                         max_step=max_step, max_steps=max_steps,
-                        locate_switches=locate_switches, breakpoints=breakpoints)
+                        locate_switches=locate_switches, breakpoints=breakpoints,
+                        orders=orders)
     if settings.start == "shooting":  # periodic steady state by shooting (shooting.py)
         from .shooting import simulate_shooting
 
@@ -111,7 +116,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
     km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)
     n_rec = settings.record_cycles * settings.points_per_cycle
     hist = np.zeros((n_rec if history else 0, K.N_HIST))
-    red = np.zeros(K.N_RED)
+    red = np.zeros(settings.reduction_size)
     status = K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                          settings.settle_cycles, settings.record_cycles,
                          settings.points_per_cycle, int(settings.solver == "fixed"),
@@ -133,6 +138,8 @@ def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, statu
     m = metrics_from_reductions(red[None, :], np.array([status]),
                                 np.array([system.static_load]), static)
     dyte_nan(m, np.array([settings.model]))
+    m.update(order_amplitudes(red[None, :], settings, np.array([system.mesh.period]),
+                                  np.array([status])))
     return {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
 
 

@@ -616,7 +616,8 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             rows = plan.rows(i)
             df = chunk_frame(grid, rows, red, status, cats)
             extra = {"content_hash": plan.content_hash, "run_key": plan.key, "chunk": i,
-                     "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": n}
+                     "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": n,
+                     "sweep_path": str(spec.path)}
             write_atomic(to_table(df, spec.text, settings, extra), staging / plan.part_name(i))
             computed[0] += 1
 

@@ -27,7 +27,7 @@ from .errors import ValidationError
 from .modes import natural_frequencies
 from .kernel import dopri5 as K
 from .kernel.pack import (METRIC_UNITS, MODELS, METHODS, STATUS_MESSAGES, STATUS_NAMES,
-                          Settings, check_rpm, dyte_nan, initial_state,
+                          Settings, order_amplitudes, check_rpm, dyte_nan, initial_state,
                           metrics_from_reductions, params_vector, static_maxima, table_arrays)
 from .system import OVERRIDES, GearSystem, field_unit
 
@@ -99,6 +99,11 @@ class Grid:
     def static(self) -> np.ndarray:
         """(n, 3) static maxima per unit load of every point."""
         return self.vstatic[self.variant]
+
+    @property
+    def periods(self) -> np.ndarray:
+        """(n,) period of every point's mesh table (mesh cycles)."""
+        return np.asarray(self.tables[4], dtype=float)[self.vtable_id[self.variant]]
 
     def subset(self, rows, labels: bool = True) -> "Grid":
         """The grid restricted to ``rows``: point j is this grid's point rows[j], with the
@@ -285,7 +290,7 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
     threads = default_threads() if threads is None else int(threads)
     if threads < 1:
         raise ValidationError("threads", threads, "must be >= 1")
-    red = np.full((grid.size, K.N_RED), np.nan)
+    red = np.full((grid.size, s.reduction_size), np.nan)
     status = np.full(grid.size, -1, dtype=np.int64)
     blocks = blocks_of(grid, block_size, threads)
     if points is not None:
@@ -329,6 +334,7 @@ def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFra
     labels = grid.labels[ran].reset_index(drop=True)
     st = status[ran]
     m = metrics_from_reductions(red[ran], st, grid.w0[ran], grid.static[ran])
+    m.update(order_amplitudes(red[ran], grid.settings, grid.periods[ran], st))
     m.update(iso_columns(grid.viso, grid.variant[ran], labels["rpm"].to_numpy()))
     return assemble(labels, m, st)
 
@@ -373,6 +379,8 @@ def column_units(df: pd.DataFrame) -> dict[str, str]:
             units[col] = METRIC_UNITS[col]
         elif col in ISO_UNITS:
             units[col] = ISO_UNITS[col]
+        elif col.startswith(("dte_order_", "force_order_")):  # order amplitudes (issue 11)
+            units[col] = "m" if col.startswith("dte") else 'N'
         elif col in OVERRIDES:
             units[col] = OVERRIDES[col][0] or "-"
         else:
@@ -391,7 +399,7 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
           breakpoints: bool = True, threads: int | None = None, block_size: int | None = None,
           progress: Callable[[int, int], None] | None = None, direction: str | None = None,
           middle: bool = True, shooting: dict | None = None,
-          segments: int | None = None) -> pd.DataFrame:
+          segments: int | None = None, orders: int = 5) -> pd.DataFrame:
     """Run a grid of operating points in parallel and return one row per point.
 
     systems: a :class:`GearSystem` or a mapping name -> system.
@@ -428,7 +436,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
                         record_cycles=record_cycles, points_per_cycle=points_per_cycle,
                         solver=solver, rtol=rtol, atol=atol, substeps=substeps,
                         max_step=max_step, max_steps=max_steps,
-                        locate_switches=locate_switches, breakpoints=breakpoints)
+                        locate_switches=locate_switches, breakpoints=breakpoints,
+                        orders=orders)
     grid = build_grid(systems, rpm, vary=vary, settings=settings, method=method, model=model)
     # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk
     # only; the metrics go straight into the table's columns
@@ -440,6 +449,7 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
         tick = None if progress is None else (lambda d, t, o=start_row: progress(o + d, grid.size))
         red, status = run_grid(sub, threads=threads, block_size=block_size, progress=tick)
         m = metrics_from_reductions(red, status, sub.w0, sub.static)
+        m.update(order_amplitudes(red, settings, sub.periods, status))
         m.update(iso_columns(grid.viso, sub.variant, grid.labels["rpm"].to_numpy()[rows]))
         if cols is None:
             cols = {k: np.empty(grid.size, dtype=v.dtype) for k, v in m.items()}

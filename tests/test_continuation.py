@@ -317,7 +317,7 @@ def test_cli_run_start_shooting():
 def test_plot_shows_branches_stability_and_jumps(both):
     from dytem_fast.plots import plot_branches
 
-    ax = plot_branches(both, metrics=("df_pinion",))[0]
+    ax = plot_branches(both, metrics=("df_pinion",)).axes[0]
     styles = {(ln.get_color(), ln.get_linestyle()) for ln in ax.get_lines()}
     assert ("C0", "-") in styles and ("C3", "-") in styles  # stable up and down: solid
     assert ("0.45", "--") in styles  # the unstable middle orbit: dashed

@@ -77,6 +77,11 @@ R_STEPS, R_REJECTED, R_NFEV, R_MAX_ERR, R_EVENTS, R_SWITCHES = 21, 22, 23, 24, 2
 R_T_END = 27
 R_Y_END = 28  # 12 entries: the state at the end of the run (shooting, continuation)
 N_RED = 40
+#: Optional order sums after the fixed reductions (issue 11): a reduction array longer than
+#: N_RED holds, for half orders h/2, h = 1 .. (size - N_RED) // 4, the four running sums
+#: sum(x cos), sum(x sin), sum(w cos), sum(w sin) over the recording window
+#: (:func:`accumulate_orders`); the length of the array is the only switch.
+R_ORD0 = N_RED
 
 # ------------------------------------------------------------------ history layout
 H_TIME, H_POS, H_W, H_TOOTH, H_S1, H_S2, H_DTE = 0, 1, 2, 3, 4, 5, 6
@@ -337,6 +342,32 @@ def engagement_extremes(share, s1, s2, eps, ppc, ext):
 
 
 @njit(**JIT)
+def accumulate_orders(red, r, ppc, dx, dw):
+    """Fold output point ``r`` of the recording window (``ppc`` points per mesh cycle,
+    uniform in time) into the discrete Fourier sums at the half orders h/2 of the mesh
+    frequency, h = 1 .. (red.size - R_ORD0) // 4: phase theta_h = pi h r / ppc. The DTE
+    ``dx`` and mesh force ``dw`` come relative to a constant (which a whole number of
+    periods cancels) to keep the sums' round-off small. The harmonics' cos/sin are built by
+    rotation from one cos/sin pair (no trig per order); r is reduced modulo the 2-cycle
+    period of the half order so the angle stays small."""
+    n_h = (red.size - R_ORD0) // 4
+    if n_h <= 0:
+        return
+    th = math.pi * (r % (2 * ppc)) / ppc
+    c1 = math.cos(th)
+    s1 = math.sin(th)
+    c = c1
+    s = s1
+    for h in range(n_h):
+        o = R_ORD0 + 4 * h
+        red[o] += dx * c
+        red[o + 1] += dx * s
+        red[o + 2] += dw * c
+        red[o + 3] += dw * s
+        c, s = c * c1 - s * s1, s * c1 + c * s1
+
+
+@njit(**JIT)
 def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps, ext,
            n_pre0, n_rec0, track0, red, hist, prev_reg):
     """Evaluate the outputs at output point ``j`` (time t, state y) and fold them into the
@@ -393,8 +424,9 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
         red[R_N_BACK] += 1.0
     if red[R_N] > 0.0 and reg != prev_reg:
         red[R_SWITCHES] += 1.0
-    red[R_N] += 1.0
     r = j - n_rec0
+    accumulate_orders(red, r, ext.shape[1], dx, w - p[P_W0])
+    red[R_N] += 1.0
     if r < hist.shape[0]:
         xi_t = phi - track0
         st = engagement(xi_t, share, eps)
@@ -419,7 +451,7 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
 
 @njit(**JIT)
 def reset_reductions(red):
-    for i in range(N_RED):
+    for i in range(red.size):
         red[i] = 0.0
     red[R_MAX_W] = -math.inf
     red[R_MIN_W] = math.inf
@@ -904,7 +936,7 @@ def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, 
     """
     nh = np.empty((0, N_HIST))
     p = np.empty(N_PARAMS)
-    red = np.empty(N_RED)  # this thread's own: the kernel updates it at every output
+    red = np.empty(red_out.shape[1])  # this thread's own: the kernel updates it at every output
     # point, and rows of red_out next to each other may be another thread's (false sharing)
     for q in range(points.size):
         i = points[q]
@@ -924,5 +956,5 @@ def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, 
             bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
             eng_all[2, eo:eo + ne], eps_all[tb], vy0s[v], n_settle, n_record, ppc, fixed,
             substeps, rtol, atol, hmax, max_steps, locate, use_bp, red, nh)
-        for r in range(N_RED):
+        for r in range(red.size):
             red_out[i, r] = red[r]

@@ -92,6 +92,8 @@ METRIC_DOC = {
 }
 
 SETTLED_TOLERANCE = 0.01  # of W0
+#: largest ``orders`` setting (mesh orders recorded per point; 2 columns per half order)
+MAX_ORDERS = 20
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,7 @@ class Settings:
     max_steps: int | None = None
     locate_switches: bool = True
     breakpoints: bool = True
+    orders: int = 5
 
     def __post_init__(self):
         for key, allowed in (("method", METHODS), ("model", MODELS), ("start", STARTS),
@@ -119,7 +122,7 @@ class Settings:
             if getattr(self, key) not in allowed:
                 raise ValidationError(key, getattr(self, key), f"must be one of {', '.join(allowed)}")
         for key, lo in (("settle_cycles", 0), ("record_cycles", 1), ("points_per_cycle", 2),
-                        ("substeps", 1)):
+                        ("substeps", 1), ("orders", 0)):
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < lo:
                 raise ValidationError(key, val, f"must be a whole number >= {lo}")
@@ -127,6 +130,9 @@ class Settings:
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
                 raise ValidationError(key, val, "must be a finite number > 0")
+        if self.orders > MAX_ORDERS:
+            raise ValidationError("orders", self.orders, f"must be <= {MAX_ORDERS} (mesh orders "
+                                  "recorded per point)")
         if self.rtol < 1e-13:
             raise ValidationError("rtol", self.rtol, "must be >= 1e-13 (double precision)")
         if self.max_steps is not None and (isinstance(self.max_steps, bool) or not isinstance(
@@ -139,6 +145,12 @@ class Settings:
     @property
     def total_cycles(self) -> int:
         return self.settle_cycles + self.record_cycles
+
+    @property
+    def reduction_size(self) -> int:
+        """Length of the kernel's reduction array: the fixed reductions plus the four
+        order sums of each half order 0.5, 1, ..., ``orders`` (dopri5.accumulate_orders)."""
+        return K.N_RED + 4 * 2 * self.orders
 
     @property
     def step_budget(self) -> int:
@@ -282,3 +294,65 @@ def dyte_nan(metrics: dict, model: np.ndarray) -> None:
     is_dyte = np.asarray(model) == "dyte"
     for key in ("max_shaft_torque_pinion", "max_shaft_torque_gear"):
         metrics[key] = np.where(is_dyte, np.nan, metrics[key])
+
+
+# ------------------------------------------------------------- order amplitudes (issue 11)
+def order_label(h: int) -> str:
+    """Column suffix of half order h/2: 1 -> ``0_5``, 2 -> ``1``, 3 -> ``1_5``."""
+    return str(h // 2) if h % 2 == 0 else f"{h // 2}_5"
+
+
+def order_columns(orders: int) -> list[tuple[str, str, float]]:
+    """(column, unit, order) of the order-amplitude columns for ``orders``: for every half
+    order 0.5, 1, ..., orders the DTE amplitude ``dte_order_<k>`` (m) and the mesh-force
+    amplitude ``force_order_<k>`` (N); half orders as ``0_5``, ``1_5``, ..."""
+    cols = []
+    for sig, unit in (("dte", "m"), ("force", "N")):
+        cols += [(f"{sig}_order_{order_label(h)}", unit, h / 2) for h in range(1, 2 * orders + 1)]
+    return cols
+
+
+def order_units(orders: int) -> dict[str, str]:
+    return {name: unit for name, unit, _ in order_columns(orders)}
+
+
+def whole_periods(window_cycles: int, period: np.ndarray, half: bool) -> np.ndarray:
+    """Whether a window of ``window_cycles`` mesh cycles holds a whole number of periods of
+    a response whose excitation repeats every ``period`` mesh cycles (per row): the
+    window must be a multiple of the period, and for the half orders (a response that
+    repeats every two excitation periods, the subharmonic) of twice a period that is
+    an odd number of cycles. Otherwise a DFT bin leaks and the column is NaN."""
+    period = np.asarray(period, dtype=float)
+    whole = np.abs(period - np.round(period)) < 1e-9
+    p = np.where(whole, np.round(period), 1.0).astype(np.int64)
+    if half:
+        p = np.where(p % 2 == 1, 2 * p, p)
+    return whole & (window_cycles % p == 0)
+
+
+def order_amplitudes(red: np.ndarray, settings: "Settings", period: np.ndarray,
+                     status: np.ndarray) -> dict[str, np.ndarray]:
+    """The order-amplitude columns from the kernel's order sums (rows of ``red``, of
+    length Settings.reduction_size): amplitude of half order h/2 =
+    2/N |sum x_r exp(-i pi h r / ppc)| over the N output points of the window (the
+    one-sided DFT amplitude; exact for a signal periodic in the window, e.g.
+    A cos(2 pi k f_mesh t + p) gives A at order k). NaN for failed points and where
+    the window is not a whole number of periods (:func:`whole_periods`) or the order is
+    at or above the Nyquist order ``points_per_cycle / 2`` of the output points."""
+    red = np.atleast_2d(red)
+    orders, window_cycles = settings.orders, settings.record_cycles
+    out = {}
+    if orders == 0 or red.shape[1] < settings.reduction_size:
+        return out  # no order sums: shooting and continuation rows (kernel runs of N_RED)
+    n = red[:, K.R_N]
+    ok = (np.asarray(status) == K.OK) & (n > 0)
+    keep_whole = ok & whole_periods(window_cycles, period, half=False)
+    keep_half = ok & whole_periods(window_cycles, period, half=True)
+    for col, _, order in order_columns(orders):
+        h = int(round(2 * order))
+        o = K.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            amp = 2.0 / n * np.hypot(red[:, o], red[:, o + 1])
+        keep = (keep_half if h % 2 else keep_whole) & (order < settings.points_per_cycle / 2)
+        out[col] = np.where(keep, amp, np.nan)
+    return out
