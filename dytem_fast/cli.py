@@ -233,7 +233,7 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
         df = continuation_sweep(spec.systems, spec.rpm, progress=update, **kwargs)
     wall = time.perf_counter() - t0
     jumps = df.attrs["jump_speeds"]
-    meta = {"jump_speeds": jumps, "continuation": cont}
+    meta = {"jump_speeds": jumps, "continuation": cont, "sweep_path": str(spec.path)}
     write_atomic(to_table(df, spec.text, dict(spec.settings, **cont), extra=meta), out)
     failed = int((df["status"].astype(str) != "ok").sum())
     marched = int((~df["converged"]).sum())
@@ -396,6 +396,7 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
          title: Optional[str] = typer.Option(None, help="Figure title."),
          x: str = typer.Option("rpm", "--x", help="Speed axis: rpm (pinion speed) or resonance_ratio (ISO 6336-1 N = n1/n_E1)."),
          kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors."),
+         iso_axis: bool = typer.Option(True, "--iso-axis/--no-iso-axis", help="The ISO 6336-1 resonance ratio n1/n_E1 as a second speed axis (where the results have one n_E1)."),
          kind: str = typer.Option("auto", "--kind", help="auto, factors, heatmap, branches, orders (order amplitudes against speed) or waterfall (order spectrum of each speed)."),
          signal: str = typer.Option("dte", "--signal", help="Orders and waterfall: dte (µm) or force (mesh force, N)."),
          orders: Optional[str] = typer.Option(None, "--orders", help="Orders: the mesh orders drawn, e.g. 0.5,1,2,3 (default)."),
@@ -417,7 +418,7 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
         crossings = campbell(load_system(critical), _orders(orders) or (1.0, 2.0, 3.0),
                              (0.0, float(rpm.max()))).crossings
     plot_results(df, out, title=title, x=x, kv=kv, kind=kind, signal=signal,
-                 orders=_orders(orders), critical=crossings)
+                 orders=_orders(orders), critical=crossings, iso_axis=iso_axis)
     typer.echo(f"figure: {out}")
 
 

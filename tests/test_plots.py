@@ -97,7 +97,7 @@ def test_dynamic_factor_figure(shaft):
     crossings = campbell(_preset("A"), (1, 2), (0, 12500)).crossings
     fig = plot_dynamic_factors(df, critical=crossings)
     ax = fig.axes[0]
-    assert fig._suptitle.get_text() == "Shaft study for the tests"
+    assert fig.get_suptitle() == "Shaft study for the tests"
     assert ax.get_xlabel() == "pinion speed n1 (rpm)"
     assert ax.get_ylabel() == "dynamic factor, pinion (stress based) (-)"
     assert fig.axes[1].get_ylabel() == "dynamic factor, gear (stress based) (-)"
@@ -114,6 +114,10 @@ def test_dynamic_factor_figure(shaft):
     assert marked == unsettled
     if unsettled:
         assert f"not settled ({unsettled})" in labels
+    plt.close(fig)
+    fig = plot_dynamic_factors(df, iso_axis=False, kv=False)
+    assert "resonance ratio" not in _texts(fig)
+    assert not any("K_v" in lab for lab in fig.axes[0].get_legend_handles_labels()[1])
     plt.close(fig)
 
 
@@ -144,7 +148,7 @@ def test_heatmap_figure(bearing):
     assert ax.get_ylabel() == "k_bearing / k_mesh (-)"
     assert ax.get_title() == "dynamic factor, pinion (stress based)"
     assert ax.get_xlabel() == "pinion speed n1 (rpm)"
-    assert fig._suptitle.get_text() == "Bearing study for the tests"
+    assert fig.get_suptitle() == "Bearing study for the tests"
     assert "dynamic factor, gear (stress based) (-)" in _texts(fig)  # the colour bars
     from dytem_fast.presets import ozguven1991
 
@@ -164,7 +168,7 @@ def test_order_and_waterfall_figures(shaft):
     titles = [ax.get_title() for ax in fig.axes]
     assert titles == ["order 0.5 (subharmonic)", "order 1", "order 2", "order 3"]
     assert fig.axes[1].get_ylabel() == "DTE amplitude, order 1 (µm)"
-    assert fig._suptitle.get_text() == "DTE by mesh order: Shaft study for the tests"
+    assert fig.get_suptitle() == "DTE by mesh order: Shaft study for the tests"
     # µm: the plotted values are the column times 1e6
     y = fig.axes[1].get_lines()[0].get_ydata()
     rows = df[np.isclose(df["shaft_stiffness_pinion"], df["shaft_stiffness_pinion"].min())].sort_values("rpm")
@@ -192,7 +196,7 @@ def test_history_figure(presets):
     assert fig.axes[-1].get_xlabel().startswith("mesh cycles from the start of the recording window")
     x = fig.axes[0].get_lines()[0].get_xdata()
     assert x[-1] == pytest.approx(6 - 1 / 50)  # the whole window
-    assert "ozguven1991-A at 10000 rpm" in fig._suptitle.get_text()
+    assert "ozguven1991-A at 10000 rpm" in fig.get_suptitle()
     if r.metrics["separation_fraction"] > 0:
         assert any(p.get_gid() == "regime-2" for p in fig.axes[0].patches)
         assert "separation" in fig.axes[0].get_legend_handles_labels()[1]
@@ -214,8 +218,8 @@ def test_mesh_figure(presets):
     xl = [ax.get_xlabel() for ax in fig.axes]
     assert xl[0] == "mesh position φ (mesh cycles)" and all("ξ" in v for v in xl[2:])
     assert not any("φ" in v and "ξ" in v for v in xl)  # no axis mixes the two
-    assert "MeshTable(" not in fig._suptitle.get_text()
-    assert fig._suptitle.get_text().startswith("Mesh excitation")
+    assert "MeshTable(" not in fig.get_suptitle()
+    assert fig.get_suptitle().startswith("Mesh excitation")
     assert fig.axes[0].yaxis.get_offset_text().get_text() == ""  # no 1e8 offset
     plt.close(fig)
 

@@ -169,7 +169,9 @@ def curves(df: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
     """(legend label, rows sorted by speed) of every curve of a results table: one per
     system / model / varied-parameter value."""
     units = df.attrs.get("units", {})
-    keys = (["system"] + ([] if df["model"].nunique() <= 1 else ["model"])) if "system" in df else []
+    keys = ["system"] if "system" in df else []
+    if keys and "model" in df and (df.groupby("system", observed=True)["model"].nunique() > 1).any():
+        keys.append("model")  # one system under both models: name the model
     keys += varied_columns(df)
     if not keys:
         return [("", df.sort_values("rpm"))]
@@ -245,7 +247,7 @@ def save_figure(fig, path, prov: dict | None = None, *, dpi: int = 130):
     prov = prov or provenance()
     add_footer(fig, prov)
     path = Path(path)
-    title = fig._suptitle.get_text() if fig._suptitle is not None else ""
+    title = fig.get_suptitle()
     software = f"dytem_fast {prov.get('dytem_fast', '')}"
     desc = json.dumps(prov, sort_keys=True)
     ext = path.suffix.lower()

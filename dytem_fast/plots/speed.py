@@ -10,8 +10,10 @@ import pandas as pd
 from ._common import (FACTOR_NAMES, SPEED_AXES, base_values, curves, display, legend,
                       mark_points, plt, short_name, style, sweep_title, varied_columns)
 
-#: a step of a dynamic factor between neighbouring speeds above this is marked as a jump
+#: a step of a dynamic factor between neighbouring speeds above this, and this many times
+#: larger than the steps on either side, is marked as a jump
 JUMP_MARK = 0.3
+JUMP_ISOLATION = 2.5
 
 
 def _speed_column(df: pd.DataFrame, x: str) -> str:
@@ -67,26 +69,39 @@ def _mark_jumps(ax, sub: pd.DataFrame, x: str, metric: str, colour) -> None:
         return
     step = np.diff(ok[metric].to_numpy(float))
     i = int(np.nanargmax(np.abs(step)))
-    if abs(step[i]) < JUMP_MARK:
+    # a jump is a step that stands out from its neighbours (a steep but smooth flank
+    # of a resonance peak does not)
+    near = np.abs(step[max(i - 1, 0):i + 2])
+    near = np.delete(near, min(i, 1))
+    if abs(step[i]) < JUMP_MARK or (near.size and abs(step[i]) < JUMP_ISOLATION * near.max()):
         return
+    key = (ok["rpm"].iloc[i], ok["rpm"].iloc[i + 1])
+    done = ax.__dict__.setdefault("_dytem_jumps", set())  # one label per speed pair
     xa, xb = ok[x].iloc[i], ok[x].iloc[i + 1]
     ya, yb = ok[metric].iloc[i], ok[metric].iloc[i + 1]
     ax.annotate("", (xb, yb), (xa, ya), arrowprops=dict(arrowstyle="->", color=colour, lw=1.0))
-    ax.text(0.5 * (xa + xb), max(ya, yb), f"jump\n{ok['rpm'].iloc[i]:.0f}–{ok['rpm'].iloc[i + 1]:.0f} rpm",
-            fontsize=6.5, color=colour, ha="center", va="bottom", gid="jump")
+    if key in done:
+        return
+    done.add(key)
+    # labels of several curves' jumps stacked, not printed over each other
+    ax.annotate(f"jump {ok['rpm'].iloc[i]:.0f}–{ok['rpm'].iloc[i + 1]:.0f} rpm",
+                (0.5 * (xa + xb), max(ya, yb)), xytext=(0, 3 + 9 * (len(done) - 1)),
+                textcoords="offset points", fontsize=6.5, color=colour, ha="center",
+                va="bottom", gid="jump")
 
 
 def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear"),
                          title: str | None = None, x: str = "rpm", kv: bool = True,
-                         critical: pd.DataFrame | None = None):
+                         critical: pd.DataFrame | None = None, iso_axis: bool = True):
     """Dynamic factor against pinion speed (``x="rpm"``, with the ISO resonance ratio on
-    a second axis where the table has one n_E1) or the ISO resonance ratio
-    (``x="resonance_ratio"``): one panel per metric, one curve per system / model /
-    varied value (legend: the system, the varied key as a factor of its base value),
-    the ISO 6336-1 method B K_v dash-dotted in the curve's colour (``kv``), unsettled
-    points as open circles, failed ones as red crosses on the axis, the largest jump of
-    each curve (above 0.3) as an arrow, and ``critical`` speeds (a Campbell diagram's
-    crossings) as dotted lines. Title: ``title``, else the sweep's. Returns the Figure."""
+    a second axis where the table has one n_E1, unless ``iso_axis`` is False) or the ISO
+    resonance ratio (``x="resonance_ratio"``): one panel per metric, one curve per
+    system / model / varied value (legend: the system, the varied key as a factor of its
+    base value), the ISO 6336-1 method B K_v dash-dotted in the curve's colour (``kv``),
+    unsettled points as open circles, failed ones as red crosses on the axis, the largest
+    jump of each curve (a step above 0.3 and 2.5 times the steps beside it) as an arrow,
+    and ``critical`` speeds (a Campbell diagram's crossings) as dotted lines. Title:
+    ``title``, else the sweep's. Returns the Figure."""
     x = _speed_column(df, x)
     fig, axes = _panels(axes, len(metrics))
     groups = curves(df)
@@ -114,7 +129,7 @@ def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "
         ax.set_xlabel(SPEED_AXES[x])
         ax.set_ylabel(FACTOR_NAMES.get(metric, metric) + " (-)")
         ax.grid(alpha=0.3)
-        if x == "rpm":
+        if x == "rpm" and iso_axis:
             _iso_axis(ax, df)
             if critical is not None:
                 mark_critical_speeds(ax, critical)
@@ -291,6 +306,9 @@ def plot_orders(df: pd.DataFrame, axes=None, *, signal: str = "dte", orders=None
     3), one curve per system / varied value; ``signal`` ``"dte"`` (µm) or ``"force"``
     (mesh force, N). Returns the Figure."""
     picked = _pick_orders(df, signal, orders)
+    if axes is None and len(picked) == 4:  # a 2 x 2 grid reads better than a strip
+        fig, grid = plt().subplots(2, 2, figsize=(11, 7.5))
+        axes = list(grid.ravel())
     fig, axes = _panels(axes, len(picked), width=4.6, height=4.0, sharey=False)
     name, unit = SIGNALS[signal]
     f, shown = display(unit)
@@ -298,7 +316,10 @@ def plot_orders(df: pd.DataFrame, axes=None, *, signal: str = "dte", orders=None
     for ax, (order, col) in zip(axes, picked):
         for i, (label, sub) in enumerate(groups):
             ok = sub[sub["status"].astype(str) == "ok"] if "status" in sub else sub
-            ax.plot(ok["rpm"], ok[col] * f, lw=1.3, label=label or None, **style(i, len(groups)))
+            st = style(i, len(groups))
+            if "model" in sub and (sub["model"].astype(str) == "dyte").all():
+                st["ls"] = ":"  # the gear-pair-only model, drawn over the 6-DOF curve
+            ax.plot(ok["rpm"], ok[col] * f, lw=1.3, label=label or None, **st)
         ax.set_title(f"order {order:g}" + (" (subharmonic)" if order % 1 else ""), fontsize=10)
         ax.set_xlabel(SPEED_AXES["rpm"])
         ax.set_ylabel(f"{name} amplitude, order {order:g} ({shown})")
@@ -362,7 +383,7 @@ KINDS = ("auto", "factors", "heatmap", "branches", "orders", "waterfall")
 
 def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: str = "rpm",
                  kv: bool = True, kind: str = "auto", signal: str = "dte", orders=None,
-                 critical: pd.DataFrame | None = None):
+                 critical: pd.DataFrame | None = None, iso_axis: bool = True):
     """The figure of a result table. ``kind="auto"``: heat maps (pinion, gear) for a 2-D
     sweep of one system over speed x one parameter with more than 6 values, both
     branches of a continuation sweep (:func:`plot_branches`), else dynamic factors
@@ -395,7 +416,7 @@ def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: st
     elif kind == "waterfall":
         fig = plot_waterfall(df, signal=signal, title=title)
     else:
-        fig = plot_dynamic_factors(df, title=title, x=x, kv=kv, critical=critical)
+        fig = plot_dynamic_factors(df, title=title, x=x, kv=kv, critical=critical, iso_axis=iso_axis)
     if path is not None:
         save_figure(fig, path, provenance(df))
     return fig
