@@ -409,7 +409,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
       ``shooting`` options: :func:`dytem_fast.continuation.continuation_sweep` (its columns and rows).
 
     Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
-    ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), ``status`` and
+    ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), the ISO 6336-1
+    view ``n_E1``, ``resonance_ratio``, ``kv_iso`` (:data:`ISO_UNITS`), ``status`` and
     ``message``. ``DataFrame.attrs["units"]`` maps every column to its unit. A failing
     point gets its status and message and NaN metrics; the other rows are unaffected.
     """
