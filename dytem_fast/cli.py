@@ -93,6 +93,12 @@ def modes(system: str = typer.Argument(..., help="Preset name (ozguven1991-A .. 
             typer.echo(f"{i + 1:>4} {0.0:>14.1f} {0.0:>11.2f} {'-':>18} {'-':>20}  rigid-body rotation")
             continue
         typer.echo(f"{i + 1:>4} {w:>14.1f} {w / 2 / np.pi:>11.2f} {n_mesh[i]:>18.0f} {n_half[i]:>20.0f}  {dof}")
+    from .iso6336 import iso_view
+
+    view = iso_view(sys_)
+    if view is not None:
+        typer.echo(f"ISO 6336-1 (gear pair alone): n_E1 = {view.n_E1:.0f} rpm from c_gamma_alpha = "
+                   f"{view.stiffness.c_gamma_alpha:.4g} N/(mm.um) and m_red = {view.reduced_mass:.4g} kg/mm")
 
 
 # ------------------------------------------------------------------------ init

@@ -98,6 +98,7 @@ def system_from_mapping(data: dict, base_dir: Path | None = None, where: str = "
         if key not in OVERRIDES:
             raise ValidationError(f"{where}{key}", data[key],
                                   f"unknown key; known: {', '.join(SYSTEM_TABLES)}, {', '.join(sorted(OVERRIDES))}")
+    _check_ratios_have_effect(data, where)
     mesh_changes = {k: data.pop(k) for k in _MESH_OVERRIDES if k in data}
     base = None
     if pre is not None:
@@ -168,6 +169,17 @@ def _system_from_parts(base, data: dict, mesh_spec, gears_spec, mesh_changes: di
 
         system = system.replace(iso=IsoOptions(C_R=web))
     return system
+
+
+def _check_ratios_have_effect(data: dict, where: str) -> None:
+    """A damping ratio given beside the constant dampings that replace it does nothing."""
+    shafts = {"shaft_damping_pinion", "shaft_damping_gear"}
+    if "shaft_damping_ratio" in data and shafts <= set(data):
+        raise ValidationError(f"{where}shaft_damping_ratio", data["shaft_damping_ratio"],
+                              "has no effect: shaft_damping_pinion and shaft_damping_gear are both given")
+    if "mesh_damping_ratio" in data and "mesh_damping" in data:
+        raise ValidationError(f"{where}mesh_damping_ratio", data["mesh_damping_ratio"],
+                              "has no effect: mesh_damping (a constant c_m) is given")
 
 
 def _same(a: float, b: float) -> bool:

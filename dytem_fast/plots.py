@@ -25,9 +25,9 @@ def _speed_column(df: pd.DataFrame, x: str) -> str:
     from .errors import ValidationError
 
     if x not in SPEED_AXES:
-        raise ValidationError("x", x, f"must be one of {', '.join(SPEED_AXES)}")
+        raise ValidationError("--x", x, f"must be one of {', '.join(SPEED_AXES)}")
     if x != "rpm" and (x not in df or not np.isfinite(df[x].to_numpy(float)).any()):
-        raise ValidationError("x", x, "the results have no ISO 6336-1 view (a mesh from [gears] is needed)")
+        raise ValidationError("--x", x, "the results have no ISO 6336-1 view (a mesh from [gears] is needed)")
     return x
 
 
@@ -194,6 +194,10 @@ def plot_branches(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear
                     ax.text(x0, 0.01, f" {br} jump\n {x0:.0f} rpm", color=colour, fontsize=7,
                             transform=ax.get_xaxis_transform(), va="bottom",
                             ha="left" if br == "up" else "right")
+            if "kv_iso" in sub and np.isfinite(sub["kv_iso"].to_numpy(float)).any():
+                first = sub.drop_duplicates("rpm").sort_values("rpm")  # K_v: one value per speed
+                ax.plot(first["rpm"], first["kv_iso"], "-.", lw=0.9, color="0.3" if len(groups) == 1 else f"C{g % 10}",
+                        label=f"{prefix}K_v, ISO 6336-1 method B")
     _finish_speed_axes(axes, metrics, title, 7)
     return axes
 

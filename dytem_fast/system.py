@@ -224,6 +224,8 @@ class GearSystem:
         mesh = fields.pop("mesh", self.mesh)
         if not isinstance(mesh, MeshTable):
             raise ValidationError("mesh", type(mesh).__name__, "must be a MeshTable")
+        if mesh is self.mesh:
+            self._check_gear_defined(fields)
         relief = {g: mesh_changes.get(f"tip_relief_{g}", mesh_changes.get("tip_relief"))
                   for g in ("pinion", "gear")}
         if any(v is not None for v in relief.values()):
@@ -240,6 +242,25 @@ class GearSystem:
             if not math.isclose(new_td / new_r1, mesh.static_load, rel_tol=1e-12):
                 mesh = mesh.at_load(new_td / new_r1)
         return dataclasses.replace(self, mesh=mesh, **fields)
+
+    def _check_gear_defined(self, fields: dict) -> None:
+        """Teeth and base radii of a system built from its gears ([gears]: equal to the
+        pair's) stay the pair's: a changed value would disagree with the mesh. (The presets,
+        whose base radius is the paper's 47 mm beside the pair's 46.985 mm, are not built
+        from their gears this way and keep accepting changes.)"""
+        rebuild = self.mesh.rebuild
+        if rebuild is None or rebuild[0] != "from_geometry":
+            return
+        pair = rebuild[1]["pair"]
+        own = {"teeth_pinion": pair.z1, "teeth_gear": pair.z2,
+               "base_radius_pinion": pair.gear(1).base_radius, "base_radius_gear": pair.gear(2).base_radius}
+        if not all(math.isclose(getattr(self, k), v, rel_tol=1e-9) for k, v in own.items()):
+            return
+        for key, value in fields.items():
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if key in own and numeric and not math.isclose(value, own[key], rel_tol=1e-9):
+                raise ValidationError(key, value, f"disagrees with the gears of the mesh, which give {own[key]:.10g}; "
+                                                  "change the [gears] table instead")
 
     def describe(self) -> dict[str, tuple[float, str]]:
         """Every field and derived value with its unit, for printing and file metadata."""

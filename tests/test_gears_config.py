@@ -92,6 +92,9 @@ def test_keys_that_do_nothing_are_errors(tmp_path):
         (PRESET + 'tip_relief_pinion = "8 um"\n' + GEARS_3045
          + '[gears.modifications.pinion]\namount = "10 um"\nstart_diameter = "93 mm"\n', "tip_relief_pinion"),
         (PRESET + GEARS_3045 + "density = 7850\ndensity1 = 7800\n", "gears.density1"),
+        (PRESET + "shaft_damping_ratio = 0.01\nshaft_damping_pinion = 0.5\nshaft_damping_gear = 0.5\n",
+         "shaft_damping_ratio"),
+        (OWN_DYNAMICS + "mesh_damping_ratio = 0.1\nmesh_damping = 500\n" + GEARS_3045, "mesh_damping_ratio"),
     ]
     for text, key in cases:
         with pytest.raises(ValidationError) as info:
@@ -220,3 +223,33 @@ def test_sweep_columns_give_the_iso_view_of_every_point(tmp_path):
         assert row["kv_iso"] == pytest.approx(float(view.kv([row["rpm"]])[0]), rel=1e-12)
     assert c.groupby("drive_torque")["kv_iso"].first().nunique() == 2  # the load matters
     assert df.loc[df["system"] == "R", ["n_E1", "kv_iso"]].isna().all().all()  # no gear data
+
+
+def test_plot_draws_iso_kv_and_the_resonance_ratio_axis(tmp_path):
+    from dytem_fast import sweep
+    from dytem_fast.plots import plot_dynamic_factors
+    from dytem_fast.presets import ozguven1991
+
+    df = sweep({"C": ozguven1991("C")}, [6000.0, 9000.0, 12000.0], settle_cycles=5, record_cycles=2, threads=1)
+    axes = plot_dynamic_factors(df, x="resonance_ratio")
+    kv_lines = [ln for ln in axes[0].get_lines() if ln.get_linestyle() == "-."]
+    assert len(kv_lines) == 1
+    assert kv_lines[0].get_ydata() == pytest.approx(df["kv_iso"].to_numpy())
+    assert kv_lines[0].get_xdata() == pytest.approx(df["resonance_ratio"].to_numpy())
+    assert "resonance ratio" in axes[0].get_xlabel()
+    rect = sweep({"R": ozguven1991("C", mesh="rectangular")}, [6000.0], settle_cycles=2, record_cycles=1,
+                 threads=1)
+    with pytest.raises(ValidationError) as info:
+        plot_dynamic_factors(rect, x="resonance_ratio")
+    assert info.value.key == "--x"
+
+
+def test_changing_teeth_or_base_radius_of_a_system_built_from_its_gears_is_refused(tmp_path):
+    """In a sweep's set or vary, base_radius_pinion would disagree with the [gears] mesh."""
+    s = system(tmp_path, OWN_DYNAMICS + GEARS_3045)
+    with pytest.raises(ValidationError) as info:
+        s.replace(base_radius_pinion=0.05)
+    assert info.value.key == "base_radius_pinion"
+    assert s.replace(base_radius_pinion=RB1).base_radius_pinion == pytest.approx(RB1)
+    from dytem_fast.presets import ozguven1991
+    assert ozguven1991("C").replace(base_radius_pinion=0.048).base_radius_pinion == 0.048  # presets: as before
