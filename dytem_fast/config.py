@@ -139,8 +139,8 @@ def _system_from_parts(base, data: dict, mesh_spec, gears_spec, mesh_changes: di
             explicit[t] = val if _FIELDS[t][1] == "int" else to_si(val, unit, f"{where}{key}")
     if gear is not None:
         derived = gear_system_fields(gear)
-        for key in GEAR_DEFINED:
-            if key in explicit and not _same(explicit[key], derived[key]):
+        for key in GEAR_DEFINED + ("backlash",):
+            if key in explicit and key in derived and not _same(explicit[key], derived[key]):
                 raise ValidationError(f"{where}{key}", explicit[key],
                                       f"disagrees with [gears], which gives {derived[key]:.10g}"
                                       f"{'' if key.startswith('teeth') else ' m'}; give it once (leave it out)")
@@ -189,10 +189,13 @@ def _same(a: float, b: float) -> bool:
 
 def gear_system_fields(gear) -> dict:
     """The GearSystem fields that a validated [gears] table (mesh.build.GearSpec) defines:
-    teeth, base radii, and the inertias and masses of the gears that have a body."""
+    teeth, base radii, the inertias and masses of the gears that have a body, and the
+    backlash b of the model (along the line of action) where the table sets it."""
     pair = gear.pair
     out = {"teeth_pinion": pair.z1, "teeth_gear": pair.z2,
            "base_radius_pinion": pair.gear(1).base_radius, "base_radius_gear": pair.gear(2).base_radius}
+    if gear.backlash_given:
+        out["backlash"] = gear.normal_backlash
     for i, which in ((1, "pinion"), (2, "gear")):
         body = gear.bodies[i - 1]
         if body is not None:

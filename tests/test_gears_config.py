@@ -253,3 +253,16 @@ def test_changing_teeth_or_base_radius_of_a_system_built_from_its_gears_is_refus
     assert s.replace(base_radius_pinion=RB1).base_radius_pinion == pytest.approx(RB1)
     from dytem_fast.presets import ozguven1991
     assert ozguven1991("C").replace(base_radius_pinion=0.048).base_radius_pinion == 0.048  # presets: as before
+
+
+def test_backlash_of_the_model_follows_the_gears_where_they_set_it(tmp_path):
+    """[gears] backlash (circumferential, on the operating pitch circles) gives the model's
+    b along the line of action, j cos(alpha_w) (ISO 21771); for the standard centre distance
+    alpha_w = 20 deg. Given again at the top level, it must agree."""
+    text = PRESET + GEARS_3045 + 'backlash = "0.1 mm"\n'
+    s = system(tmp_path, text)
+    assert s.backlash == pytest.approx(0.1e-3 * math.cos(math.radians(20.0)), rel=1e-9)
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, PRESET + 'backlash = "0.1 mm"\n' + GEARS_3045 + 'backlash = "0.1 mm"\n')
+    assert info.value.key == "backlash"
+    assert system(tmp_path, PRESET + 'backlash = "0.05 mm"\n' + GEARS_3045).backlash == pytest.approx(0.05e-3)

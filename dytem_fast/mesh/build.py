@@ -9,6 +9,7 @@ load (:mod:`.stress`). :func:`geometry_from_mapping` reads the TOML tables.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +84,15 @@ class GearSpec:
     modifications: Modifications | None = None
     errors: GearErrors | None = None
     bodies: tuple = (None, None)
+    #: the table sets the backlash (backlash, tooth thicknesses or centre distance given)
+    backlash_given: bool = False
+
+    @property
+    def normal_backlash(self) -> float:
+        """The pair's backlash along the line of action (m): the circumferential backlash
+        on the operating pitch circles times cos(alpha_w) (ISO 21771:2007, spur gears);
+        round-off below zero (GearPair accepts -1e-9 m as zero) counts as 0."""
+        return max(self.pair.backlash, 0.0) * math.cos(self.pair.operating_pressure_angle)
 
     def table(self, static_load: float, **options) -> MeshTable:
         """:func:`from_geometry` at ``static_load`` (N) with these gears."""
@@ -126,7 +136,8 @@ def geometry_from_mapping(gears: dict, modifications: dict | None = None, errors
     pair = GearPair.from_mapping(gears)
     mods = modifications_from_mapping(modifications, pair) if modifications is not None else None
     errs = errors_from_mapping(errors, pair) if errors is not None else None
-    return GearSpec(pair, mods, errs, bodies_from_mapping(body_values, pair))
+    backlash_given = any(k in gears for k in ("backlash", "tooth_thickness1", "tooth_thickness2", "centre_distance"))
+    return GearSpec(pair, mods, errs, bodies_from_mapping(body_values, pair), backlash_given)
 
 
 __all__ = ["from_geometry", "GearSpec", "geometry_from_mapping"]
