@@ -1,15 +1,17 @@
 """The ISO 6336-1 view of a spur-gear pair: mesh stiffness (method B) and dynamic factor K_v
 (method B), beside the potential-energy model and the time simulation.
 
-All formulas are from ISO 6336-1:2006 (unchanged in substance in ISO 6336-1:2019):
+All formulas are from ISO 6336-1:2006 (unchanged in substance in ISO 6336-1:2019); the
+clause numbers below are those of the 2006 edition:
 
-* clause 9.3 (stiffness, method B): theoretical single stiffness ``c'_th = 1 / q'`` with
-  the series of Table 9 ::
+* clause 9 (tooth stiffness, method B): theoretical single stiffness ``c'_th = 1 / q'``
+  with the series ::
 
       q' = C1 + C2/z_n1 + C3/z_n2 + C4 x1 + C5 x1/z_n1 + C6 x2 + C7 x2/z_n2 + C8 x1^2 + C9 x2^2
 
   (N/(mm.um); z_n virtual numbers of teeth, x profile shift coefficients; for internal
-  gears z_n2 is infinite), single stiffness ``c' = c'_th C_M C_R C_B cos(beta)`` with the
+  gears z_n2 is infinite; note the order C4 x1 + C5 x1/z_n1: it is the one that reproduces
+  ISO/TR 6336-30 Example 1, tests/test_iso6336.py), single stiffness ``c' = c'_th C_M C_R C_B cos(beta)`` with the
   correction factor C_M = 0.8 (theory to measurement), gear blank factor C_R (1 for solid
   blanks; ``1 + ln(b_s/b) / (5 exp(s_R / (5 m_n)))`` for a web of thickness b_s and a rim of
   thickness s_R), basic rack factor ``C_B = [1 + 0.5 (1.2 - h_fP/m_n)] [1 - 0.02 (20 deg -
@@ -17,16 +19,17 @@ All formulas are from ISO 6336-1:2006 (unchanged in substance in ISO 6336-1:2019
   100 N/mm, the factor ``(F_t K_A / b / 100)^0.25``; for a material other than steel c' is
   multiplied by ``E / E_st`` with ``E = 2 E1 E2 / (E1 + E2)`` and E_st = 206 000 N/mm^2.
   Mesh stiffness ``c_gamma_alpha = c' (0.75 eps_alpha + 0.25)``.
-* clause 6.3 (dynamic factor, method B): resonance speed ``n_E1 = 30000/(pi z1)
-  sqrt(c_gamma_alpha / m_red)`` (rpm; m_red in kg/mm: the reduced mass of the pair per unit
+* clause 6 (dynamic factor, method B): resonance speed
+  ``n_E1 = 30000/(pi z1) sqrt(c_gamma_alpha / m_red)`` (rpm; m_red in kg/mm: the reduced mass of the pair per unit
   face width on the line of action), resonance ratio ``N = n1 / n_E1``, and K_v in the
   subcritical (N <= N_S), main resonance (N_S < N <= 1.15), intermediate (1.15 < N < 1.5)
   and supercritical (N >= 1.5) ranges with ``B_p = c' f_pb,eff / (F_t K_A / b)``,
   ``B_f = c' f_falpha,eff / (F_t K_A / b)``, ``B_k = |1 - c' C_a / (F_t K_A / b)|`` and the
-  coefficients C_v1..C_v7 of Table 8. ``N_S = 0.5 + 0.35 sqrt(F_t K_A / (100 b))`` below
+  coefficients C_v1..C_v7 of its Table 8. ``N_S = 0.5 + 0.35 sqrt(F_t K_A / (100 b))`` below
   100 N/mm, else 0.85.
-* running-in allowances (clause 8.3.4, Table 10, case-hardened or nitrided steel):
-  ``y_alpha = 0.075 f_pb`` (at most 3 um), applied likewise to the profile form deviation.
+* running-in allowances (clause 8, y_alpha of case-hardened or nitrided steel):
+  ``y_alpha = 0.075 f_pb`` (at most 3 um), applied likewise to the profile form deviation
+  (y_f = 0.075 f_falpha), as the open Drivetrain implementation of the standard does.
 * gear accuracy (ISO 1328-1:1995, clause 5.3, unrounded): single pitch deviation
   ``f_pt = [0.3 (m + 0.4 sqrt(d)) + 4] 2^((Q-5)/2)`` and profile form deviation
   ``f_falpha = [2.5 sqrt(m) + 0.17 sqrt(d) + 0.5] 2^((Q-5)/2)`` (um, m and d in mm), with f_pt
@@ -45,10 +48,10 @@ import numpy as np
 
 from .errors import ValidationError
 
-#: ISO 6336-1:2006 Table 9: C1..C9 of q' (mm.um/N)
+#: ISO 6336-1:2006 clause 9 (method B): C1..C9 of q' (mm.um/N)
 Q_COEFFICIENTS = (0.04723, 0.15551, 0.25791, -0.00635, -0.11654, -0.00193, -0.24188, 0.00529, 0.00182)
-STEEL_MODULUS = 206e9  # Pa: E_st of ISO 6336-1 clause 9.3
-DEFAULT_C_M = 0.8  # theory-to-measurement correction (ISO 6336-1 9.3.1)
+STEEL_MODULUS = 206e9  # Pa: E_st of ISO 6336-1 clause 9
+DEFAULT_C_M = 0.8  # theory-to-measurement correction (ISO 6336-1 clause 9)
 #: [iso] keys of a system file: name -> (unit, meaning)
 ISO_KEYS = {
     "accuracy_grade": ("", "ISO 1328-1 accuracy grade Q (1-12) giving f_pb and f_falpha"),
@@ -66,7 +69,7 @@ DEFAULT_GRADE = 6
 
 # --------------------------------------------------------------------- stiffness
 def theoretical_single_stiffness(zn1: float, zn2: float, x1: float = 0.0, x2: float = 0.0) -> float:
-    """c'_th (N/(mm.um)) = 1/q', ISO 6336-1:2006 9.3.1, Table 9 (see the module docstring)."""
+    """c'_th (N/(mm.um)) = 1/q', ISO 6336-1:2006 clause 9 (see the module docstring)."""
     c1, c2, c3, c4, c5, c6, c7, c8, c9 = Q_COEFFICIENTS
     q = (c1 + c2 / zn1 + c3 / zn2 + c4 * x1 + c5 * x1 / zn1 + c6 * x2 + c7 * x2 / zn2
          + c8 * x1 * x1 + c9 * x2 * x2)
@@ -75,13 +78,13 @@ def theoretical_single_stiffness(zn1: float, zn2: float, x1: float = 0.0, x2: fl
 
 def basic_rack_factor(dedendum_coefficient: float, pressure_angle: float) -> float:
     """C_B (-) of one basic rack: ``[1 + 0.5 (1.2 - h_fP/m)] [1 - 0.02 (20 deg - alpha)]``
-    (alpha in rad), ISO 6336-1:2006 9.3.1."""
+    (alpha in rad), ISO 6336-1:2006 clause 9."""
     return (1.0 + 0.5 * (1.2 - dedendum_coefficient)) * (1.0 - 0.02 * (20.0 - math.degrees(pressure_angle)))
 
 
 def blank_factor(web_thickness: float | None, face_width: float, rim_thickness: float | None,
                  module: float) -> float:
-    """C_R (-), ISO 6336-1:2006 9.3.1: 1 for a solid blank, else
+    """C_R (-), ISO 6336-1:2006 clause 9: 1 for a solid blank, else
     ``1 + ln(b_s/b) / (5 exp(s_R / (5 m_n)))`` with b_s/b clipped to [0.2, 1.2] and
     s_R/m_n to >= 1 (the standard's range)."""
     if web_thickness is None or rim_thickness is None:
@@ -92,7 +95,7 @@ def blank_factor(web_thickness: float | None, face_width: float, rim_thickness: 
 
 
 def virtual_teeth(z: int, helix_angle: float, pressure_angle: float) -> float:
-    """z_n = z / (cos^2(beta_b) cos(beta)) (-), ISO 6336-1:2006 9.3.1."""
+    """z_n = z / (cos^2(beta_b) cos(beta)) (-), ISO 6336-1:2006 clause 9."""
     sin_bb = math.sin(helix_angle) * math.cos(pressure_angle)
     return z / ((1.0 - sin_bb * sin_bb) * math.cos(helix_angle))
 
@@ -122,7 +125,7 @@ def single_stiffness(c_th: float, *, C_M: float = DEFAULT_C_M, C_R: float = 1.0,
                      helix_angle: float = 0.0, line_load: float = 100.0,
                      material_factor: float = 1.0) -> tuple[float, float]:
     """(c', load factor): ``c' = c'_th C_M C_R C_B cos(beta) E/E_st``, times
-    ``(line_load/100)^0.25`` where the line load F_t K_A / b (N/mm) is below 100 (ISO 6336-1:2006 9.3.1)."""
+    ``(line_load/100)^0.25`` where the line load F_t K_A / b (N/mm) is below 100 (ISO 6336-1:2006 clause 9)."""
     load = (line_load / 100.0) ** 0.25 if line_load < 100.0 else 1.0
     return c_th * C_M * C_R * C_B * math.cos(helix_angle) * material_factor * load, load
 
@@ -169,12 +172,12 @@ def accuracy_deviations(grade: int, module: float, diameter: float) -> tuple[flo
 
 def running_in(deviation: float) -> float:
     """Running-in allowance (m) of case-hardened or nitrided steel: 0.075 of the deviation,
-    at most 3 um (ISO 6336-1:2006 8.3.4, Table 10)."""
+    at most 3 um (ISO 6336-1:2006 clause 8)."""
     return min(0.075 * deviation, 3e-6)
 
 
 def _cv(eps_gamma: float) -> tuple[float, ...]:
-    """C_v1..C_v7 of ISO 6336-1:2006 Table 8 for total contact ratio eps_gamma > 1."""
+    """C_v1..C_v7 of ISO 6336-1:2006 (clause 6, Table 8) for total contact ratio eps_gamma > 1."""
     if eps_gamma <= 2.0:
         cv2, cv3, cv4, cv6 = 0.34, 0.23, 0.90, 0.47
     else:
@@ -193,7 +196,7 @@ def _cv(eps_gamma: float) -> tuple[float, ...]:
 
 def dynamic_factor(N, *, line_load: float, c_single: float, f_pb_eff: float, f_f_eff: float,
                    C_a: float, eps_gamma: float):
-    """K_v (-) by ISO 6336-1:2006 6.3.2 (method B) at resonance ratios ``N`` (array).
+    """K_v (-) by ISO 6336-1:2006 clause 6 (method B) at resonance ratios ``N`` (array).
 
     ISO units: line load F_t K_A / b in N/mm, c' in N/(mm.um), effective deviations
     f_pb,eff and f_falpha,eff and the tip relief C_a in um (negative effective deviations
@@ -212,7 +215,7 @@ def dynamic_factor(N, *, line_load: float, c_single: float, f_pb_eff: float, f_f
 
 
 def resonance_speed(c_gamma_alpha: float, reduced_mass: float, z1: int) -> float:
-    """n_E1 (rpm) = 30000/(pi z1) sqrt(c_gamma_alpha / m_red), ISO 6336-1:2006 6.3.2, with
+    """n_E1 (rpm) = 30000/(pi z1) sqrt(c_gamma_alpha / m_red), ISO 6336-1:2006 clause 6, with
     c_gamma_alpha in N/(mm.um) and m_red in kg/mm."""
     return 30000.0 / (math.pi * z1) * math.sqrt(c_gamma_alpha / reduced_mass)
 

@@ -51,7 +51,7 @@ def test_stiffness_of_the_paper_table_1_pair():
 
 def test_load_correction_and_material_factor():
     """Below 100 N/mm c' scales by (F_t K_A / b / 100)^0.25; another material by E/E_st with
-    E = 2 E1 E2 / (E1 + E2) (ISO 6336-1:2006 9.3.1)."""
+    E = 2 E1 E2 / (E1 + E2) (ISO 6336-1:2006 clause 9)."""
     pair = kubo1991(tip_rounding=0.0)
     full = iso.mesh_stiffness(pair, 2295.2748)
     light = iso.mesh_stiffness(pair, 2295.2748 / 4)  # 35.9 N/mm
@@ -64,7 +64,7 @@ def test_load_correction_and_material_factor():
 
 
 def test_dynamic_factor_method_b_by_hand():
-    """K_v by ISO 6336-1:2006 6.3.2 (method B), computed by hand: c' = 14 N/(mm.um), line load
+    """K_v by ISO 6336-1:2006 clause 6 (method B), computed by hand: c' = 14 N/(mm.um), line load
     200 N/mm (so N_S = 0.85), f_pb,eff = 8 um, f_falpha,eff = 6 um, C_a = 0, eps_gamma = 1.6.
     B_p = 14*8/200 = 0.56, B_f = 14*6/200 = 0.42, B_k = 1; Table 8 (1 < eps_gamma <= 2):
     C_v1 0.32, C_v2 0.34, C_v3 0.23, C_v4 0.90, C_v5 0.47, C_v6 0.47,
