@@ -154,7 +154,7 @@ def test_bad_load_torque(value):
     assert err.value.key == "load_torque"
 
 
-KNOWN_SYSTEM = {"preset", "name", "mesh", "gears", *OVERRIDES}
+KNOWN_SYSTEM = {"preset", "name", "mesh", "gears", "iso", *OVERRIDES}
 
 
 @SETTINGS
