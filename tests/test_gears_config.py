@@ -266,3 +266,21 @@ def test_backlash_of_the_model_follows_the_gears_where_they_set_it(tmp_path):
         system(tmp_path, PRESET + 'backlash = "0.1 mm"\n' + GEARS_3045 + 'backlash = "0.1 mm"\n')
     assert info.value.key == "backlash"
     assert system(tmp_path, PRESET + 'backlash = "0.05 mm"\n' + GEARS_3045).backlash == pytest.approx(0.05e-3)
+
+
+@pytest.mark.parametrize("extra, key", [
+    ('density = "-7850 kg/m**3"\n', "gears.density"),
+    ('density2 = 7850\nrim_diameter2 = "110 mm"\n', "gears.web_thickness2"),
+    ('density2 = 7850\nrim_diameter2 = "110 mm"\nweb_thickness2 = "30 mm"\n', "gears.web_thickness2"),
+    ('density2 = 7850\nrim_diameter2 = "130 mm"\nweb_thickness2 = "8 mm"\n', "gears.rim_diameter2"),
+    ('[iso]\naccuracy_grade = 13\n', "iso.accuracy_grade"),
+    ('[iso]\nf_pb = "-1 um"\n', "iso.f_pb"),
+    ('[iso]\napplication_factor = 0\n', "iso.application_factor"),
+    ('[iso]\nQ = 5\n', "iso.Q"),
+    ('[gears.modifications.pinion_root]\namount = "5 um"\nstart_diameter = "80 mm"\n',
+     "modifications.pinion_root.start_diameter"),
+])
+def test_bad_body_iso_and_root_relief_values_name_their_key(tmp_path, extra, key):
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, OWN_DYNAMICS + GEARS_3045 + extra)
+    assert info.value.key == key
