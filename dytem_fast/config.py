@@ -98,6 +98,7 @@ def system_from_mapping(data: dict, base_dir: Path | None = None, where: str = "
         if key not in OVERRIDES:
             raise ValidationError(f"{where}{key}", data[key],
                                   f"unknown key; known: {', '.join(SYSTEM_TABLES)}, {', '.join(sorted(OVERRIDES))}")
+    _check_ratios_have_effect(data, where)
     mesh_changes = {k: data.pop(k) for k in _MESH_OVERRIDES if k in data}
     base = None
     if pre is not None:
@@ -138,8 +139,8 @@ def _system_from_parts(base, data: dict, mesh_spec, gears_spec, mesh_changes: di
             explicit[t] = val if _FIELDS[t][1] == "int" else to_si(val, unit, f"{where}{key}")
     if gear is not None:
         derived = gear_system_fields(gear)
-        for key in GEAR_DEFINED:
-            if key in explicit and not _same(explicit[key], derived[key]):
+        for key in GEAR_DEFINED + ("backlash",):
+            if key in explicit and key in derived and not _same(explicit[key], derived[key]):
                 raise ValidationError(f"{where}{key}", explicit[key],
                                       f"disagrees with [gears], which gives {derived[key]:.10g}"
                                       f"{'' if key.startswith('teeth') else ' m'}; give it once (leave it out)")
@@ -170,6 +171,17 @@ def _system_from_parts(base, data: dict, mesh_spec, gears_spec, mesh_changes: di
     return system
 
 
+def _check_ratios_have_effect(data: dict, where: str) -> None:
+    """A damping ratio given beside the constant dampings that replace it does nothing."""
+    shafts = {"shaft_damping_pinion", "shaft_damping_gear"}
+    if "shaft_damping_ratio" in data and shafts <= set(data):
+        raise ValidationError(f"{where}shaft_damping_ratio", data["shaft_damping_ratio"],
+                              "has no effect: shaft_damping_pinion and shaft_damping_gear are both given")
+    if "mesh_damping_ratio" in data and "mesh_damping" in data:
+        raise ValidationError(f"{where}mesh_damping_ratio", data["mesh_damping_ratio"],
+                              "has no effect: mesh_damping (a constant c_m) is given")
+
+
 def _same(a: float, b: float) -> bool:
     """Equal within 1e-9 relative: a value typed again from the same drawing."""
     return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=0.0)
@@ -177,10 +189,13 @@ def _same(a: float, b: float) -> bool:
 
 def gear_system_fields(gear) -> dict:
     """The GearSystem fields that a validated [gears] table (mesh.build.GearSpec) defines:
-    teeth, base radii, and the inertias and masses of the gears that have a body."""
+    teeth, base radii, the inertias and masses of the gears that have a body, and the
+    backlash b of the model (along the line of action) where the table sets it."""
     pair = gear.pair
     out = {"teeth_pinion": pair.z1, "teeth_gear": pair.z2,
            "base_radius_pinion": pair.gear(1).base_radius, "base_radius_gear": pair.gear(2).base_radius}
+    if gear.backlash_given:
+        out["backlash"] = gear.normal_backlash
     for i, which in ((1, "pinion"), (2, "gear")):
         body = gear.bodies[i - 1]
         if body is not None:
