@@ -132,6 +132,24 @@ def test_failed_points_are_marked(shaft):
     plt.close(fig)
 
 
+def test_jumps_are_marked_and_smooth_flanks_are_not():
+    """An isolated step of 1.2 inside the range is a jump (arrow and speeds); a steep
+    but smooth flank (steps 0.4, 0.5, 0.45) and a step at the range's end are not."""
+    import pandas as pd
+
+    rpm = np.arange(4000.0, 4800.0, 100.0)
+    curves = {"J": [1.2, 1.25, 1.3, 2.5, 2.45, 2.4, 2.35, 2.3],
+              "S": [1.0, 1.1, 1.5, 2.0, 2.45, 2.5, 2.5, 2.45],
+              "E": [1.0, 1.6, 1.62, 1.63, 1.64, 1.65, 1.66, 1.67]}
+    rows = [dict(system=k, model="dytem", method="ste", rpm=n, df_pinion=v, df_gear=v,
+                 status="ok", settled=True) for k, vals in curves.items() for n, v in zip(rpm, vals)]
+    df = pd.DataFrame(rows)
+    fig = plot_dynamic_factors(df)
+    jumps = [t.get_text() for t in fig.axes[0].texts if t.get_gid() == "jump"]
+    assert jumps == ["jump 4200–4300 rpm"]
+    plt.close(fig)
+
+
 def test_many_curves_distinct_styles_and_legend_outside():
     """40 curves never repeat a (colour, line style) pair; more than 6 curves put the
     legend outside the panels."""

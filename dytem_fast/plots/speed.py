@@ -71,9 +71,10 @@ def _mark_jumps(ax, sub: pd.DataFrame, x: str, metric: str, colour) -> None:
     i = int(np.nanargmax(np.abs(step)))
     # a jump is a step that stands out from its neighbours (a steep but smooth flank
     # of a resonance peak does not)
-    near = np.abs(step[max(i - 1, 0):i + 2])
-    near = np.delete(near, min(i, 1))
-    if abs(step[i]) < JUMP_MARK or (near.size and abs(step[i]) < JUMP_ISOLATION * near.max()):
+    if not 0 < i < step.size - 1:  # at the end of the speed range it cannot be told apart
+        return
+    near = max(abs(step[i - 1]), abs(step[i + 1]))
+    if abs(step[i]) < JUMP_MARK or abs(step[i]) < JUMP_ISOLATION * near:
         return
     key = (ok["rpm"].iloc[i], ok["rpm"].iloc[i + 1])
     done = ax.__dict__.setdefault("_dytem_jumps", set())  # one label per speed pair
@@ -99,7 +100,7 @@ def plot_dynamic_factors(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "
     system / model / varied value (legend: the system, the varied key as a factor of its
     base value), the ISO 6336-1 method B K_v dash-dotted in the curve's colour (``kv``),
     unsettled points as open circles, failed ones as red crosses on the axis, the largest
-    jump of each curve (a step above 0.3 and 2.5 times the steps beside it) as an arrow,
+    jump of each curve (an inner step above 0.3 and 2.5 times the steps beside it) as an arrow,
     and ``critical`` speeds (a Campbell diagram's crossings) as dotted lines. Title:
     ``title``, else the sweep's. Returns the Figure."""
     x = _speed_column(df, x)
