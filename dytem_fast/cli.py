@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import sys
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Optional
 import typer
 
 from . import __version__
+from .errors import printable
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Dynamic factors, transmission error, bearing forces and shaft torques "
@@ -36,8 +38,24 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
     pass
 
 
+#: exit codes (README, "What is guaranteed")
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for an OS error: the path(s) and the system's reason."""
+    where = exc.filename if exc.filename is not None else ""
+    if exc.filename2 is not None:
+        where = f"{where} -> {exc.filename2}"
+    reason = exc.strerror or str(exc)
+    return printable(f"{where}: {reason}" if where else reason)
+
+
 def _guard(func):
-    """Map ValidationError to exit code 2 with its message, and Ctrl-C to exit 130."""
+    """Every failure is one ``error:`` line on stderr: bad input (ValidationError), an OS
+    error (permissions, read-only or full file system, bad names) or a decode error exit
+    2, Ctrl-C 130; anything else is a bug of dytem_fast: one line and exit 3
+    (``DYTEM_TRACEBACK=1`` shows the traceback)."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
@@ -45,12 +63,26 @@ def _guard(func):
 
         try:
             return func(*args, **kwargs)
+        except typer.Exit:
+            raise
         except ValidationError as exc:
             typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2)
+            raise typer.Exit(EXIT_INPUT)
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
-            raise typer.Exit(130)
+            raise typer.Exit(EXIT_INTERRUPTED)
+        except OSError as exc:
+            typer.echo(f"error: {os_error_line(exc)}", err=True)
+            raise typer.Exit(EXIT_INPUT)
+        except (UnicodeError, MemoryError) as exc:
+            typer.echo(printable(f"error: {type(exc).__name__}: {exc}"), err=True)
+            raise typer.Exit(EXIT_INPUT)
+        except Exception as exc:
+            if os.environ.get("DYTEM_TRACEBACK"):
+                raise
+            typer.echo(printable(f"error: internal error ({type(exc).__name__}: {exc}); please "
+                                 "report it (DYTEM_TRACEBACK=1 shows the traceback)"), err=True)
+            raise typer.Exit(EXIT_BUG)
 
     return wrapper
 
@@ -78,7 +110,7 @@ def modes(system: str = typer.Argument(..., help="Preset name (ozguven1991-A .. 
     sys_ = load_system(system)
     omega, shapes = modal(sys_)
     n_mesh, n_half = resonance_speeds(sys_, omega)
-    typer.echo(f"{sys_.name or system}: mean mesh stiffness {sys_.mesh.mean_stiffness:.6g} N/m, "
+    typer.echo(f"{printable(sys_.name or system)}: mean mesh stiffness {sys_.mesh.mean_stiffness:.6g} N/m, "
                f"z1 = {sys_.teeth_pinion}")
     typer.echo(f"{'mode':>4} {'omega (rad/s)':>14} {'f (Hz)':>11} {'n: f_mesh=f (rpm)':>18} "
                f"{'n: f_mesh=f/2 (rpm)':>20}  largest participation")
@@ -111,18 +143,27 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
         solver: str = typer.Option("adaptive", help="adaptive or fixed."),
         rtol: float = typer.Option(1e-6, help="Relative tolerance (adaptive)."),
         atol: float = typer.Option(1e-12, help="Absolute tolerance, SI units of the states."),
-        substeps: int = typer.Option(8, help="Steps per output interval (fixed solver).")):
+        substeps: int = typer.Option(8, help="Steps per output interval (fixed solver)."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing -o file that dytem_fast did not write.")):
     """Simulate one operating point and print its metrics."""
     from .config import load_system
+    from .errors import ValidationError
     from .kernel.pack import METRIC_UNITS
     from .simulation import HISTORY_UNITS, simulate
+
+    if output is not None and output.exists() and not force:
+        from .store import _is_results_file
+
+        if output.is_dir() or output.suffix != ".parquet" or not _is_results_file(output):
+            raise ValidationError("output", str(output), "exists and is not a dytem_fast results "
+                                  "file; choose another path, or --force to replace it")
 
     sys_ = load_system(system)
     resp = simulate(sys_, rpm, method=method, model=model, start=start,
                     settle_cycles=settle_cycles, record_cycles=record_cycles,
                     points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
                     substeps=substeps, history=output is not None or plot is not None)
-    typer.echo(f"{sys_.name or system} at {rpm:g} rev/min "
+    typer.echo(f"{printable(sys_.name or system)} at {rpm:g} rev/min "
                f"(mesh frequency {sys_.mesh_frequency(rpm):.6g} Hz, W0 = {sys_.static_load:.6g} N)")
     for key, val in resp.metrics.items():
         if key == "message" and not val:
@@ -187,9 +228,14 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
                                   "(continuation runs on this machine's threads and writes one file)")
     if out.suffix != ".parquet":
         raise ValidationError("output", str(out), "results are written as a .parquet file")
-    if spec.n_points > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
-        typer.echo(f"{spec.path}: {spec.n_points} points (limit without --yes: "
-                   f"{MAX_POINTS_WITHOUT_CONFIRMATION}); rerun with --yes to start.", err=True)
+    if out.is_dir():
+        raise ValidationError("output", str(out), "is a folder; a sweep by shooting writes one file")
+    from .store import REFERENCE_CYCLES, work_units
+
+    if max(spec.n_points, work_units(spec)) > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
+        typer.echo(printable(f"error: {spec.path}: {spec.n_points} points, {work_units(spec):.3g} "
+                             f"points' work of {REFERENCE_CYCLES} mesh cycles (limit without --yes: "
+                             f"{MAX_POINTS_WITHOUT_CONFIRMATION}); rerun with --yes to start"), err=True)
         raise typer.Exit(2)
     cont = spec.continuation
     kwargs = dict(vary=spec.vary, direction=cont["direction"], method=spec.methods,
@@ -202,17 +248,19 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
         df = continuation_sweep(spec.systems, spec.rpm, progress=update, **kwargs)
     wall = time.perf_counter() - t0
     jumps = df.attrs["jump_speeds"]
-    meta = {"jump_speeds": jumps, "continuation": cont}
+    from .store import _systems_provenance
+
+    meta = {"jump_speeds": jumps, "continuation": cont, "systems": _systems_provenance(spec)}
     write_atomic(to_table(df, spec.text, dict(spec.settings, **cont), extra=meta), out)
     failed = int((df["status"].astype(str) != "ok").sum())
     marched = int((~df["converged"]).sum())
     coexist = int(df.loc[df["branch"] == "up", "coexisting"].sum())
-    typer.echo(f"{spec.title}: {spec.n_points} points, {len(df)} rows (direction "
+    typer.echo(f"{printable(spec.title)}: {spec.n_points} points, {len(df)} rows (direction "
                f"{cont['direction']}) in {wall:.1f} s, {failed} failed, {marched} rows without "
                f"a periodic orbit (time-marched), {coexist} points with coexisting steady "
-               f"states -> {out}")
+               f"states -> {printable(out)}")
     for j in jumps:
-        typer.echo(f"  jump: {j['system']}, {j['branch']} branch ends at {j['rpm']:g} rpm "
+        typer.echo(f"  jump: {printable(j['system'])}, {j['branch']} branch ends at {j['rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_from']:.4g}) -> {j['to_rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_to']:.4g}"
                    f"{'' if j['to_converged'] else ', no periodic orbit'})")
@@ -221,54 +269,117 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
 @app.command()
 @_guard
 def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
-          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Results file (.parquet); default: the file's `output`."),
+          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Results file (.parquet); default: the file's `output` (relative to the sweep file's folder)."),
           threads: Optional[int] = typer.Option(None, "--threads", help="Worker threads (default: all cores); on Dask: threads per task."),
-          yes: bool = typer.Option(False, "--yes", "-y", help="Run grids above the size limit without asking."),
-          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on Dask: tcp://HOST:PORT of a running `dask scheduler`, or local[:N] for a local cluster of N worker processes."),
-          resume: bool = typer.Option(False, "--resume", help="Finish an interrupted run of this sweep: compute only the missing parts."),
+          yes: bool = typer.Option(False, "--yes", "-y", help="Run grids above the size or work limit without asking."),
+          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on Dask: tcp://HOST:PORT or tls://HOST:PORT of a running `dask scheduler`, or local[:N] for a local cluster of N worker processes."),
+          resume: bool = typer.Option(False, "--resume", help="Finish an interrupted run of this sweep: compute only the missing parts (each kept part is verified); repair a damaged finished output."),
           chunk_points: Optional[int] = typer.Option(None, "--chunk-points", help="Grid points per Parquet part (default: about 256 parts of 500-20000 points)."),
-          layout: str = typer.Option("auto", "--layout", help="file (one Parquet file), dataset (a folder of parts) or auto (file up to 250000 points).")):
+          layout: str = typer.Option("auto", "--layout", help="file (one Parquet file), dataset (a folder of parts) or auto (file up to 250000 points)."),
+          force: bool = typer.Option(False, "--force", help="Replace an existing output file or folder that dytem_fast did not write."),
+          allow_outside: bool = typer.Option(False, "--allow-outside", help="Let the sweep file's `output` lie outside its own folder and the current folder."),
+          tls_ca_file: Optional[Path] = typer.Option(None, "--tls-ca-file", help="tls:// schedulers: the CA certificate (PEM)."),
+          tls_cert: Optional[Path] = typer.Option(None, "--tls-cert", help="tls:// schedulers: this client's certificate (PEM)."),
+          tls_key: Optional[Path] = typer.Option(None, "--tls-key", help="tls:// schedulers: this client's private key (PEM; default: in --tls-cert).")):
     """Run a sweep file on all cores (or a Dask cluster) and write its results to Parquet.
 
     Finished parts of the grid are written as they complete, so an interrupted run
     (Ctrl-C, a crash) keeps them, and `--resume` computes only the rest."""
     from .config import load_sweep
-    from .store import IncompleteSweep, iter_parts, run_sweep, staging_dir
+    from .store import IncompleteSweep, check_inside, check_output, iter_parts, run_sweep, staging_dir
 
     spec = load_sweep(sweep_file)
-    out = output or spec.output
+    out = Path(output or spec.output).absolute()
+    if output is None and not allow_outside:
+        check_inside(out, spec.path)
+    check_output(out, force=force)
+    security = _tls_security(scheduler, tls_ca_file, tls_cert, tls_key)
     if spec.continuation is not None:  # issue 7: start = "shooting" (see _continuation_sweep)
-        return _continuation_sweep(spec, Path(out), threads=threads, yes=yes, scheduler=scheduler,
+        return _continuation_sweep(spec, out, threads=threads, yes=yes, scheduler=scheduler,
                                    resume=resume, chunk_points=chunk_points, layout=layout)
 
     def confirm(est) -> bool:
         if yes:
-            typer.echo(f"{sweep_file}: {est}", err=True)
+            typer.echo(printable(f"{sweep_file}: {est}"), err=True)
             return True
         if not (sys.stdin.isatty() and sys.stderr.isatty()):
             return False
-        return typer.confirm(f"{sweep_file}: {est}. Start?", err=True)
+        return typer.confirm(printable(f"{sweep_file}: {est}. Start?"), err=True)
+
+    def kept() -> str:
+        staging = staging_dir(out)
+        done = len(iter_parts(staging)) if staging.is_dir() else 0
+        return (f"{done} complete parts are kept in {printable(staging)}; rerun with --resume "
+                "to compute only the rest") if done else ""
 
     bar, update = _progress_bar()
     try:
         with bar or contextlib.nullcontext():
             s = run_sweep(spec, out, threads=threads, scheduler=scheduler, resume=resume,
                           progress=update, chunk_points=chunk_points, layout=layout,
-                          confirm=confirm)
+                          confirm=confirm, force=force, security=security,
+                          notify=lambda line: typer.echo(f"note: {printable(line)}", err=True))
     except (KeyboardInterrupt, IncompleteSweep) as exc:
-        staging = staging_dir(Path(out).absolute())
-        done = len(iter_parts(staging)) if staging.is_dir() else 0
-        why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc}"
-        typer.echo(f"{why}\n{done} complete parts are kept in {staging}; rerun with --resume "
-                   "to compute only the rest", err=True)
-        raise typer.Exit(130 if isinstance(exc, KeyboardInterrupt) else 1)
+        why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {printable(exc)}"
+        typer.echo(f"{why}\n{kept() or 'no complete parts were kept'}", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED if isinstance(exc, KeyboardInterrupt) else EXIT_FAILED)
+    except OSError as exc:  # a full disk, permissions: one line, with the hint where parts are kept
+        hint = kept()
+        typer.echo(f"error: {os_error_line(exc)}{'; ' + hint if hint else ''}", err=True)
+        raise typer.Exit(EXIT_INPUT)
     if s.skipped:
         typer.echo(f"{s.skipped} of {s.chunks} parts were already done")
     rate = f" ({s.points / s.wall_s:.1f} points/s)" if s.computed == s.chunks and s.wall_s > 0 else ""
-    typer.echo(f"{spec.title}: {s.points} points in {s.wall_s:.1f} s{rate}, "
-               f"{s.failed} failed, {s.unsettled} not settled -> {s.path}")
+    typer.echo(f"{printable(spec.title)}: {s.points} points in {s.wall_s:.1f} s{rate}, "
+               f"{s.failed} failed, {s.unsettled} not settled -> {printable(s.path)}")
     for row in s.failures:
-        typer.echo(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: {row['message']}", err=True)
+        typer.echo(printable(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: "
+                             f"{row['message']}"), err=True)
+
+
+def _tls_security(scheduler, ca_file, cert, key):
+    """The Dask ``Security`` of a tls:// scheduler from the --tls-* options (None
+    otherwise); the options without a tls:// address are an error."""
+    from .errors import ValidationError
+
+    given = [(n, v) for n, v in (("--tls-ca-file", ca_file), ("--tls-cert", cert), ("--tls-key", key))
+             if v is not None]
+    if scheduler is None or not str(scheduler).startswith("tls://"):
+        if given:
+            raise ValidationError(given[0][0], str(given[0][1]), "needs --scheduler tls://HOST:PORT")
+        return None
+    if ca_file is None or cert is None:
+        raise ValidationError("--scheduler", scheduler, "a tls:// scheduler needs --tls-ca-file and "
+                              "--tls-cert (and --tls-key if the key is not in the certificate file)")
+    for name, val in given:
+        if not val.is_file():
+            raise ValidationError(name, str(val), "file not found")
+    return {"tls_ca_file": str(ca_file), "tls_client_cert": str(cert),
+            "tls_client_key": str(key) if key is not None else None}
+
+
+# ----------------------------------------------------------------------- verify
+@app.command()
+@_guard
+def verify(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`.")):
+    """Check a results file or dataset: every part's bytes against the manifest, the data
+    against their checksums, the column statistics against the data, every grid row
+    once and in order. Exit 0 when all is well, 1 when something is wrong (each problem
+    on its own line)."""
+    from .store import verify as check
+
+    problems = check(results)
+    if problems:
+        for line in problems:
+            typer.echo(printable(f"{results}: {line}"))
+        typer.echo(printable(f"{results}: {len(problems)} problem{'s' if len(problems) > 1 else ''}; "
+                             "`dytem sweep SWEEP --resume` repairs an output of that sweep"), err=True)
+        raise typer.Exit(EXIT_FAILED)
+    from .results import read_metadata
+
+    meta = read_metadata(results)
+    typer.echo(printable(f"{results}: ok ({meta.get('points', '?')} points, {meta.get('chunks', 1)} "
+                         "part checksums and the data checksum match)"))
 
 
 # ------------------------------------------------------------------------ mesh

@@ -60,9 +60,17 @@ MAX_POINTS = 20_000_000
 
 def read_toml(path: str | Path) -> tuple[dict, str]:
     path = Path(path)
+    if "\0" in str(path):
+        raise ValidationError("file", str(path), "a path cannot hold a NUL character")
     if not path.is_file():
         raise ValidationError("file", str(path), "file not found")
-    text = path.read_text()
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValidationError("file", str(path), f"is not UTF-8 text (byte {exc.start}); TOML files "
+                                                 "are UTF-8") from None
+    except OSError as exc:
+        raise ValidationError("file", str(path), f"cannot be read ({exc.strerror})") from None
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
@@ -241,6 +249,8 @@ class SweepSpec:
     #: issue 7: {"direction", "middle", "segments", "shooting"} of a sweep by shooting (settings.start
     #: = "shooting"), run by dytem_fast.continuation.continuation_sweep; None otherwise
     continuation: dict | None = None
+    #: case name -> {"system_file", "text"} of the cases given by a system file (provenance)
+    system_sources: dict = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -308,9 +318,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
     output = data.get("output", f"results/{path.stem}.parquet")
     if not isinstance(output, str) or not output.endswith(".parquet"):
         raise ValidationError("output", output, "must be the path of a .parquet results file")
+    _check_path_text("output", output)
     output = Path(output)
-    if not output.is_absolute():
-        output = Path.cwd() / output
+    if not output.is_absolute():  # like every path in a sweep file: from the file's folder
+        output = path.absolute().parent / output
     if "rpm" not in data:
         raise ValidationError("rpm", None, "missing: pinion speeds as a list or {start, stop, step}")
     rpm = np.array(_values("rpm", data["rpm"], ""), dtype=float)
@@ -328,7 +339,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     cases = data.get("case")
     if not isinstance(cases, list) or not cases:
         raise ValidationError("case", cases, "needs at least one [[case]] with a system")
-    systems, models, methods = {}, {}, {}
+    systems, models, methods, sources = {}, {}, {}, {}
     for i, case in enumerate(cases):
         where = f"case[{i}]"
         if not isinstance(case, dict):
@@ -339,6 +350,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
             raise ValidationError(f"{where}.{k}", case[k], "unknown key; known: name, system, model, method, set")
         if "system" not in case:
             raise ValidationError(f"{where}.system", None, "missing: a preset name or a system file")
+        if isinstance(case["system"], str):
+            _check_path_text(f"{where}.system", case["system"])
         system = load_system(case["system"], path.parent, key=f"{where}.system")
         if "set" in case:
             if not isinstance(case["set"], dict):
@@ -352,6 +365,9 @@ def load_sweep(path: str | Path) -> SweepSpec:
         if name in systems:
             raise ValidationError(f"{where}.name", name, "two cases have the same name")
         systems[name] = system.replace(name=name)
+        if str(case["system"]).endswith(".toml"):  # provenance: the system file's own text
+            src = path.parent / str(case["system"])
+            sources[name] = {"system_file": str(case["system"]), "text": src.read_bytes().decode("utf-8")}
         models[name] = case.get("model", settings.get("model", "dytem"))
         methods[name] = case.get("method", settings.get("method", "ste"))
         for what, val, allowed in (("model", models[name], tuple(MODELS)),
@@ -382,12 +398,15 @@ def load_sweep(path: str | Path) -> SweepSpec:
         vary[key] = rows
     _check_grid_size(len(systems) * rpm.size * math.prod(len(v) for v in vary.values()))
     continuation = _continuation_settings(settings)  # issue 7; None: a time-marching sweep
+    if continuation is not None and np.unique(rpm).size != rpm.size:  # continuation steps along speed
+        raise ValidationError("rpm", data["rpm"], "a sweep by shooting needs distinct speeds "
+                                                  "(a speed given twice)")
     run_settings = {k: v for k, v in settings.items()
                     if k not in ("model", "method") + CONTINUATION_KEYS}
     if continuation is not None:
         run_settings["start"] = "shooting"
     spec = SweepSpec(path, text, title, output, systems, models, methods, rpm, vary, run_settings,
-                     continuation)
+                     continuation, sources)
     # validate the settings and the varied values now (each value once, not every grid
     # variant: build_grid checks every point before any work, and 10^6-point grids load fast)
     from .kernel.pack import Settings
@@ -399,6 +418,15 @@ def load_sweep(path: str | Path) -> SweepSpec:
             for val in _some_values(vals):
                 sys_.replace(**dict(zip(names, val if len(names) > 1 else (val,))))
     return spec
+
+
+def _check_path_text(key: str, value: str) -> None:
+    """A path from a file: no NUL or other control characters, no part longer than a file
+    system allows (255 bytes)."""
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        raise ValidationError(key, value, "a path cannot hold control characters")
+    if any(len(part.encode("utf-8", "surrogatepass")) > 255 for part in Path(value).parts):
+        raise ValidationError(key, value, "a file or folder name is longer than 255 bytes")
 
 
 def _check_grid_size(n: int) -> None:

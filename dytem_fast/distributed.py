@@ -40,19 +40,46 @@ SCATTER_TABLES_BYTES = 8 << 20
 POLL_S = 0.02
 
 
+#: local:N at most this many worker processes
+MAX_LOCAL_WORKERS = 1024
+_ADDRESS = re.compile(r"(?:(tcp|tls)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9][A-Za-z0-9.\-]*):(\d{1,5})")
+
+
 def parse_scheduler(scheduler: str) -> tuple[str, int | None]:
-    """("local", n) for ``local`` / ``local:N``, else ("address", None)."""
+    """("local", n) for ``local`` / ``local:N``, else ("address", None) for
+    ``tcp://HOST:PORT``, ``tls://HOST:PORT`` or ``HOST:PORT`` (tcp)."""
     s = str(scheduler).strip()
     m = re.fullmatch(r"local(?::(\d+))?", s)
     if m:
         n = int(m.group(1)) if m.group(1) else None
-        if n is not None and n < 1:
-            raise ValidationError("scheduler", s, "local:N needs N >= 1 worker processes")
+        if n is not None and not 1 <= n <= MAX_LOCAL_WORKERS:
+            raise ValidationError("scheduler", s, f"local:N needs 1 <= N <= {MAX_LOCAL_WORKERS} "
+                                                  "worker processes")
         return "local", n
-    if "://" not in s and not re.fullmatch(r"[\w.\-]+:\d+", s):
-        raise ValidationError("scheduler", s, "must be local, local:N or a Dask scheduler address "
-                                              "such as tcp://host:8786")
+    if s.startswith("inproc://"):  # a scheduler in this process (tests, embedding)
+        return "address", None
+    m = _ADDRESS.fullmatch(s)
+    if not m or not 1 <= int(m.group(3)) <= 65535:
+        raise ValidationError("scheduler", s, "must be local, local:N, tcp://HOST:PORT or "
+                                              "tls://HOST:PORT (a Dask scheduler, port 1-65535)")
     return "address", None
+
+
+def is_local_address(scheduler: str) -> bool:
+    """Whether a scheduler address names this machine (loopback or its own name)."""
+    import socket
+
+    if str(scheduler).strip().startswith("inproc://"):
+        return True
+    host = _ADDRESS.fullmatch(str(scheduler).strip()).group(2).strip("[]")
+    if host in ("localhost", socket.gethostname(), socket.getfqdn()):
+        return True
+    try:
+        import ipaddress
+
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 def _import_distributed():
@@ -247,11 +274,22 @@ def _workers_ignore_sigint():
         signal.signal(signal.SIGINT, old)
 
 
-def connect(scheduler: str, timeout: float = 30.0) -> Backend:
+def connect(scheduler: str, timeout: float = 30.0, security: dict | None = None,
+            notify=None) -> Backend:
     """Connect to a scheduler address (waiting up to ``timeout`` s), or start a
     LocalCluster of N single-threaded worker processes for ``local[:N]`` (default N:
-    the cores available)."""
+    the cores available). ``security``: the TLS files of a ``tls://`` address
+    (``tls_ca_file``, ``tls_client_cert``, ``tls_client_key``); ``notify`` gets a
+    warning line when the address is not on this machine."""
     kind, n = parse_scheduler(scheduler)
+    if kind == "address":
+        tls = str(scheduler).strip().startswith("tls://")
+        if tls and not security:
+            raise ValidationError("scheduler", scheduler, "a tls:// scheduler needs its certificates "
+                                  "(--tls-ca-file, --tls-cert, --tls-key)")
+        if not is_local_address(scheduler) and notify is not None:
+            notify(f"the scheduler {scheduler} is not on this machine: the sweep's inputs and "
+                   f"results travel over the network{'' if tls else ' unencrypted (tls:// encrypts them)'}")
     _import_distributed()
     from distributed import Client, LocalCluster
 
@@ -270,9 +308,14 @@ def connect(scheduler: str, timeout: float = 30.0) -> Backend:
             cluster.close()
             raise
         return Backend(client, cluster, label=f"dask local:{n}")
+    sec = None
+    if security:
+        from distributed.security import Security
+
+        sec = Security(require_encryption=True, **{k: v for k, v in security.items() if v})
     try:
-        client = Client(scheduler, timeout=f"{float(timeout)}s")
-    except (OSError, TimeoutError, ValueError) as exc:
+        client = Client(scheduler, timeout=f"{float(timeout)}s", security=sec)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise ValidationError("scheduler", scheduler, f"cannot connect to the Dask scheduler ({exc})") from None
     try:
         client.wait_for_workers(1, timeout=timeout)

@@ -14,57 +14,154 @@ Writes go to a temporary file in the same folder and are moved into place with
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
-import tempfile
+import platform
 from datetime import datetime, timezone
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from . import __version__
 from .errors import ValidationError
 
 META_KEY = b"dytem_fast"
+#: the metadata keys of the data checksum (see :func:`table_digest`)
+DIGEST_KEY, COLUMN_DIGESTS_KEY = "data_sha256", "column_sha256"
+
+
+def provenance() -> dict:
+    """Versions and machine of this run (package, numba, numpy, pyarrow, pandas, Python,
+    CPU, cores). Versions come from the installed distributions, so numba is not imported."""
+    from importlib import metadata
+
+    def version(dist: str) -> str | None:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return None
+
+    return {"dytem_fast": __version__, "numba": version("numba"), "numpy": version("numpy"),
+            "pyarrow": version("pyarrow"), "pandas": version("pandas"),
+            "python": platform.python_version(), "platform": platform.platform(),
+            "machine": platform.machine(), "cpu": _cpu_name(), "cpu_count": os.cpu_count(),
+            "cores_available": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+            else os.cpu_count()}
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def table_digest(table) -> tuple[str, dict]:
+    """SHA-256 of a table's data, and one per column (hex, first 16 digits each).
+
+    The digest depends on the column names, their logical types and the values only: a
+    dictionary (categorical) column hashes its decoded values, numbers their bytes as
+    stored (so -0.0, NaN payloads and a flipped bit all count), missing values their
+    mask. So a file cut into parts, or parts merged, keep the digest of their rows, and
+    a part can be checked against the same rows of the merged file. The schema metadata
+    other than our own (pandas' column types, which ``to_pandas`` obeys) count too."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    total = hashlib.sha256()
+    for key, value in sorted((table.schema.metadata or {}).items()):
+        if key != META_KEY:  # pandas' metadata: how readers rebuild dtypes and index
+            total.update(b"%d:%s=%d:%s;" % (len(key), key, len(value), value))
+    columns = {}
+    for name, col in zip(table.column_names, table.columns):
+        h = hashlib.sha256()
+        typ = col.type.value_type if pa.types.is_dictionary(col.type) else col.type
+        # large_string and string (pandas writes one, Parquet reads back the other) are one type
+        h.update(f"{name}\0{str(typ).replace('large_', '')}\0{len(col)}\0".encode())
+        arr = col.combine_chunks() if col.num_chunks != 1 else col.chunk(0)
+        if pa.types.is_dictionary(arr.type):
+            arr = arr.dictionary_decode()
+        mask = np.asarray(arr.is_null())
+        h.update(np.packbits(mask).tobytes())
+        if pa.types.is_string(typ) or pa.types.is_large_string(typ):
+            vals = pc.fill_null(arr, "").to_pylist()
+            h.update("\0".join(vals).encode("utf-8", "surrogatepass"))
+        else:
+            filled = arr if not mask.any() else pc.fill_null(arr, pa.scalar(0, typ))
+            h.update(np.ascontiguousarray(filled.to_numpy(zero_copy_only=False)).tobytes())
+        columns[name] = h.hexdigest()[:16]
+        total.update(f"{name}={columns[name]};".encode())
+    return total.hexdigest(), columns
 
 
 def _metadata(df: pd.DataFrame, sweep_text: str | None, settings: dict | None,
-              extra: dict | None) -> bytes:
+              extra: dict | None) -> dict:
     meta = {
         "version": __version__,
         "units": dict(df.attrs.get("units", {})),
         "sweep": sweep_text if sweep_text is not None else df.attrs.get("sweep"),
         "settings": settings if settings is not None else df.attrs.get("settings", {}),
         "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "provenance": provenance(),
     }
     if extra:
         meta.update(extra)
-    return json.dumps(meta, default=str).encode()
+    return meta
+
+
+def with_metadata(table, meta: dict):
+    """``table`` with ``meta`` (plus the data checksums of the table) as its dytem_fast
+    metadata."""
+    digest, columns = table_digest(table)
+    schema_meta = dict(table.schema.metadata or {})
+    schema_meta[META_KEY] = json.dumps({**meta, DIGEST_KEY: digest, COLUMN_DIGESTS_KEY: columns},
+                                       default=str).encode()
+    return table.replace_schema_metadata(schema_meta)
 
 
 def to_table(df: pd.DataFrame, sweep_text: str | None = None, settings: dict | None = None,
              extra: dict | None = None):
-    """The DataFrame as a pyarrow Table with the package metadata attached."""
+    """The DataFrame as a pyarrow Table with the package metadata attached (units, the
+    sweep text, the settings, provenance and the data checksums)."""
     import pyarrow as pa
 
     plain = df.copy()
     plain.attrs = {}
     table = pa.Table.from_pandas(plain, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
-    meta[META_KEY] = _metadata(df, sweep_text, settings, extra)
-    return table.replace_schema_metadata(meta)
+    return with_metadata(table, _metadata(df, sweep_text, settings, extra))
+
+
+def create_file(path: Path, prefix: str, suffix: str = ".tmp") -> tuple[int, Path]:
+    """A new file beside ``path`` (mode 0666 less the umask, unlike ``mkstemp``'s 0600,
+    so colleagues on a shared disk can read the results where the umask lets them)."""
+    for _ in range(100):
+        tmp = path.with_name(f"{prefix}{os.getpid()}.{os.urandom(4).hex()}{suffix}")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"cannot create a temporary file beside {path}")
 
 
 def write_atomic(table, path: str | Path) -> Path:
-    """Write a pyarrow Table to ``path`` through a temporary file and ``os.replace``."""
+    """Write a pyarrow Table to ``path`` through a temporary file and ``os.replace``
+    (flushed to disk first, so a power cut leaves the old file or the new one)."""
     import pyarrow.parquet as pq
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    fd, tmp = create_file(path, f".{path.name}.")
     try:
-        pq.write_table(table, tmp)
+        with os.fdopen(fd, "wb") as fh:
+            pq.write_table(table, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

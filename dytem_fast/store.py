@@ -42,6 +42,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import threading
 import time
@@ -54,9 +55,16 @@ import numpy as np
 from .config import MAX_POINTS, _check_grid_size  # grids above MAX_POINTS are refused
 from .errors import ValidationError
 
-FORMAT = 1
+FORMAT = 2  # 2: byte and data checksums of every part in the manifest, the folder marker
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
+#: the file that marks a staging or dataset folder as written by dytem_fast: only a
+#: folder holding it is ever emptied or removed, and only of the names below
+MARKER = "_dytem_fast"
+MARKER_TEXT = "dytem_fast sweep folder: written by `dytem sweep`; removed by it when done\n"
+_SHA = re.compile(r"[0-9a-f]{64}")
+MANIFEST_KEYS = {"format", "content_hash", "run_key", "points", "chunk_points", "chunks", "parts",
+                 "complete", "sweep_path", "title", "created"}
 #: the default layout is one file up to this many points, a dataset folder above
 SINGLE_FILE_MAX_POINTS = 250_000
 LAYOUTS = ("auto", "file", "dataset")
@@ -90,13 +98,49 @@ class Estimate:
     cores: int
     per_point_s: float  # mean single-core time of a point
     todo: int | None = None  # points still to compute (a resume); None: all of them
+    memory_bytes: float = 0.0  # peak memory of the run, about
+    cycles: int = 0  # mesh cycles per point (settle + record)
 
     def __str__(self) -> str:
         left = "" if self.todo is None or self.todo == self.points else \
             f" ({self.points - self.todo} already done, {self.todo} to compute)"
+        per = f" of {self.cycles} mesh cycles" if self.cycles else ""
+        mem = f", about {_size(self.memory_bytes)} of memory" if self.memory_bytes else ""
         return (f"{self.points} points{left}, about {_duration(self.seconds)} on {self.cores} "
                 f"core{'s' if self.cores != 1 else ''} "
-                f"({self.per_point_s * 1e3:.3g} ms per point and core)")
+                f"({self.per_point_s * 1e3:.3g} ms per point{per} and core){mem}")
+
+
+def _size(b: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if b >= scale:
+            return f"{b / scale:.3g} {unit}"
+    return f"{b:.0f} B"
+
+
+#: the work of one point of the paper's settings (100 + 20 cycles, 50 points a cycle):
+#: the unit of the confirmation limit, so that 1000 points of 12 000 cycles ask as
+#: 100 000 ordinary points do
+REFERENCE_CYCLES, REFERENCE_PPC = 120, 50
+
+
+def work_units(spec) -> float:
+    """The grid's work in points of the paper's settings: points x cycles x the output
+    density (above 50 points a cycle) x the fixed solver's substeps (above 8)."""
+    st = settings_of(spec)
+    per = (st.total_cycles / REFERENCE_CYCLES) * max(1.0, st.points_per_cycle / REFERENCE_PPC)
+    if st.solver == "fixed":
+        per *= max(1.0, st.substeps / 8)
+    return spec.n_points * per
+
+
+def memory_estimate(spec, threads: int) -> float:
+    """Bytes a run needs, about: the flattened grid (0.5 kB a point), the results of the
+    chunks in flight (0.4 kB a point, twice), the kernel's per-thread buffers."""
+    st = settings_of(spec)
+    n = spec.n_points
+    per_thread = 6 * st.points_per_cycle * 8 + 64e3
+    return n * 0.5e3 + 2 * default_chunk_points(n) * 0.4e3 + threads * per_thread + 200e6
 
 
 class ConfirmationRequired(ValidationError):
@@ -205,7 +249,13 @@ def estimate(spec, *, cores: int, sample_points: int = 6, todo: int | None = Non
             break
         per_key -= 1
     rpm = spec.rpm[_sample_indices(spec.rpm.size, 5)]
-    grid = build_grid(spec.systems, rpm, vary=vary, settings=settings_of(spec),
+    full = settings_of(spec)
+    # the sample runs at most 20 + 4 cycles (points of 10^5 cycles would take the
+    # estimate itself hours); the time scales with the cycles run
+    sample = dataclasses.replace(full, settle_cycles=min(full.settle_cycles, 20),
+                                 record_cycles=min(full.record_cycles, 4), max_steps=None)
+    scale = full.total_cycles / sample.total_cycles
+    grid = build_grid(spec.systems, rpm, vary=vary, settings=sample,
                       method=spec.methods, model=spec.models)
     cost = grid.cost()
     order = np.argsort(cost)
@@ -215,11 +265,12 @@ def estimate(spec, *, cores: int, sample_points: int = 6, todo: int | None = Non
     run_grid(grid.subset(pick, labels=False), threads=1)
     dt = time.perf_counter() - t0
     per_cost = dt / float(cost[pick].sum())
-    per_point = per_cost * float(cost.mean())
+    per_point = per_cost * float(cost.mean()) * scale
     cores = max(1, int(cores))
     left = n if todo is None else int(todo)
     return Estimate(points=n, seconds=per_point * left / cores, cores=cores,
-                    per_point_s=per_point, todo=todo)
+                    per_point_s=per_point, todo=todo, memory_bytes=memory_estimate(spec, cores),
+                    cycles=full.total_cycles)
 
 
 def _points_done(out: Path, n: int) -> int:
@@ -266,41 +317,159 @@ def _categories(grid) -> dict:
             for col in ("system", "model", "method")}
 
 
-def _part_meta(path: Path) -> dict | None:
-    """The dytem_fast metadata and row count of a part, or None if it is not a complete,
-    readable Parquet file."""
+def file_sha256(path: Path) -> tuple[str, int]:
+    """(SHA-256 hex, size in bytes) of a file's bytes."""
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        while block := fh.read(1 << 20):
+            h.update(block)
+            size += len(block)
+    return h.hexdigest(), size
+
+
+def _read_checked(path: Path, entry: dict | None = None):
+    """(table, metadata) of a Parquet file whose data matches its own checksum (and its
+    bytes the manifest's ``entry`` where one is given); raises :class:`Damaged` naming
+    what is wrong."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .results import META_KEY
+    from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY, META_KEY, table_digest
 
     try:
-        md = pq.read_metadata(path)
-        meta = json.loads((md.metadata or {}).get(META_KEY, b"{}"))
-    except Exception:
-        return None
-    meta["_rows"] = md.num_rows
-    return meta
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise Damaged("is missing") from None
+    if entry is not None:
+        if len(data) != entry["bytes"] or hashlib.sha256(data).hexdigest() != entry["sha256"]:
+            raise Damaged("its bytes differ from the checksum in _manifest.json")
+    try:
+        table = pq.read_table(pa.BufferReader(data))
+        meta = json.loads(table.schema.metadata[META_KEY])
+        if not isinstance(meta, dict):
+            raise TypeError("metadata is not a JSON object")
+    except Exception as exc:  # any damage: pyarrow, JSON, a missing key
+        raise Damaged(f"is not a readable dytem_fast Parquet file ({type(exc).__name__})") from None
+    expected = meta.get(DIGEST_KEY)
+    if not isinstance(expected, str):
+        raise Damaged("has no data checksum (written by dytem_fast < 0.2?)")
+    digest, columns = table_digest(table)
+    if digest != expected:
+        want = meta.get(COLUMN_DIGESTS_KEY) if isinstance(meta.get(COLUMN_DIGESTS_KEY), dict) else {}
+        bad = [c for c, d in columns.items() if want.get(c) != d] or ["?"]
+        raise Damaged(f"its data differ from its checksum (column{'s' if len(bad) > 1 else ''} "
+                      f"{', '.join(bad[:4])})")
+    return table, meta
 
 
-def part_ok(path: Path, plan: Plan, i: int) -> bool:
-    """A part is complete if its footer reads, it holds the chunk's row count and it was
-    written by this plan (run key and chunk index in its metadata)."""
-    meta = _part_meta(path)
-    return (meta is not None and meta["_rows"] == plan.rows(i).size
-            and meta.get("run_key") == plan.key and meta.get("chunk") == i)
+class Damaged(Exception):
+    """A part or output that fails a check; the message says what is wrong."""
+
+
+def check_part(path: Path, plan: Plan, i: int, entry: dict | None = None):
+    """The table of part ``i`` if it passes every check, else raise :class:`Damaged`:
+    its bytes match the manifest's checksum (where the manifest has one), its data its
+    own checksum, its metadata this plan (run key, chunk) and its rows the chunk's grid
+    rows."""
+    table, meta = _read_checked(path, entry)
+    if meta.get("run_key") != plan.key or meta.get("chunk") != i:
+        raise Damaged("belongs to another run or chunk")
+    rows = plan.rows(i)
+    if table.num_rows != rows.size or "point" not in table.column_names or \
+            not np.array_equal(table.column("point").to_numpy(), rows):
+        raise Damaged(f"does not hold grid rows {rows[0] if rows.size else 0}-"
+                      f"{rows[-1] if rows.size else 0}")
+    return table
+
+
+def part_ok(path: Path, plan: Plan, i: int, entry: dict | None = None) -> bool:
+    """Whether part ``i`` passes :func:`check_part`."""
+    try:
+        check_part(path, plan, i, entry)
+    except Damaged:
+        return False
+    return True
 
 
 def _write_json_atomic(obj: dict, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    from .results import create_file
+
+    fd, tmp = create_file(path, f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(obj, indent=1, sort_keys=True))
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
 
 
 def _read_manifest(folder: Path) -> dict | None:
+    """The parsed manifest (not yet validated), or None where it is missing or is not
+    JSON."""
     try:
-        return json.loads((folder / MANIFEST).read_text())
+        data = json.loads((folder / MANIFEST).read_bytes().decode("utf-8"))
     except (OSError, ValueError):
         return None
+    return data if isinstance(data, dict) else None
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def validate_manifest(m, points: int | None = None, content_hash: str | None = None) -> Plan:
+    """The plan a manifest describes, checked as strictly as a sweep file; raises
+    :class:`Damaged` naming the first key that is wrong. ``points`` and
+    ``content_hash``: what this run expects."""
+    if not isinstance(m, dict):
+        raise Damaged("_manifest.json is not a JSON object")
+    unknown = sorted(set(m) - MANIFEST_KEYS)
+    if unknown:
+        raise Damaged(f"_manifest.json: {unknown[0]}: unknown key")
+
+    def bad(key, rule):
+        return Damaged(f"_manifest.json: {key} = {m.get(key)!r}: {rule}")
+
+    if m.get("format") != FORMAT:
+        raise bad("format", f"must be {FORMAT}")
+    if not isinstance(m.get("content_hash"), str) or not _SHA.fullmatch(m["content_hash"]):
+        raise bad("content_hash", "must be 64 hex digits")
+    if content_hash is not None and m["content_hash"] != content_hash:
+        raise bad("content_hash", f"must be this sweep's ({content_hash[:12]}...)")
+    if not _is_int(m.get("points")) or not 1 <= m["points"] <= MAX_POINTS:
+        raise bad("points", f"must be a whole number from 1 to {MAX_POINTS}")
+    if points is not None and m["points"] != points:
+        raise bad("points", f"must be this sweep's {points}")
+    if not _is_int(m.get("chunk_points")) or not 1 <= m["chunk_points"] <= MAX_POINTS:
+        raise bad("chunk_points", f"must be a whole number from 1 to {MAX_POINTS}")
+    plan = Plan(m["points"], m["chunk_points"], m["content_hash"])
+    if m.get("chunks") != plan.chunks or isinstance(m.get("chunks"), bool):
+        raise bad("chunks", f"must be {plan.chunks} (points / chunk_points)")
+    if m.get("run_key") != plan.key:
+        raise bad("run_key", f"must be {plan.key} (from content_hash and chunk_points)")
+    if not isinstance(m.get("complete", False), bool):
+        raise bad("complete", "must be true or false")
+    parts = m.get("parts", {})
+    if not isinstance(parts, dict):
+        raise bad("parts", "must be a table of part name -> checksums")
+    names = {plan.part_name(i): i for i in range(plan.chunks)}
+    for name, e in parts.items():
+        if name not in names:
+            raise Damaged(f"_manifest.json: parts.{name}: not a part of this run")
+        if not isinstance(e, dict) or set(e) != {"sha256", "bytes", "rows"} or \
+                not isinstance(e["sha256"], str) or not _SHA.fullmatch(e["sha256"]) or \
+                not _is_int(e["bytes"]) or e["bytes"] < 8 or e["rows"] != plan.rows(names[name]).size:
+            raise Damaged(f"_manifest.json: parts.{name} = {e!r}: must be {{sha256 (64 hex digits), "
+                          "bytes, rows (of the chunk)}")
+    for key in ("sweep_path", "title", "created"):
+        if key in m and not isinstance(m[key], str):
+            raise bad(key, "must be a string")
+    return plan
 
 
 def _parts_in(folder: Path) -> list[Path]:
@@ -329,6 +498,86 @@ def _locked(folder: Path):
         fh.close()
 
 
+# --------------------------------------------- what is ours: the only things removed
+def _is_ours(folder: Path) -> bool:
+    """A folder dytem_fast created (it holds the marker file)."""
+    try:
+        return (not folder.is_symlink() and folder.is_dir()
+                and (folder / MARKER).read_text(encoding="utf-8", errors="replace").startswith("dytem_fast"))
+    except OSError:
+        return False
+
+
+def _mark(folder: Path) -> None:
+    if not (folder / MARKER).is_file():
+        (folder / MARKER).write_text(MARKER_TEXT, encoding="utf-8")
+
+
+def _is_results_file(path: Path) -> bool:
+    """A regular Parquet file with dytem_fast metadata (a results file of this package)."""
+    import pyarrow.parquet as pq
+
+    from .results import META_KEY
+
+    try:
+        return path.is_file() and not path.is_symlink() and \
+            META_KEY in (pq.read_schema(path).metadata or {})
+    except Exception:
+        return False
+
+
+def _own_entries(folder: Path) -> list[Path]:
+    """The files in one of our folders that dytem_fast writes (and so may remove)."""
+    names = {MANIFEST, LOCK, MARKER}
+    return [p for p in folder.iterdir()
+            if (p.name in names or (p.name.startswith("part-") and p.name.endswith(".parquet"))
+                or (p.name.startswith(".") and p.name.endswith(".tmp")))
+            and (p.is_file() or p.is_symlink())]
+
+
+def _remove_ours(folder: Path, *, force: bool = False) -> bool:
+    """Remove one of our folders: only the files dytem_fast writes, then the folder if
+    that emptied it (True); anything else in it is left where it is (False). With
+    ``force`` (the user asked to replace what is there), the whole tree."""
+    if force and not _is_ours(folder):
+        shutil.rmtree(folder, ignore_errors=True)
+        return not folder.exists()
+    if not _is_ours(folder):
+        return False
+    for p in _own_entries(folder):
+        if p.name != MARKER:
+            _remove(p)
+    try:
+        (folder / MARKER).unlink()
+        folder.rmdir()
+    except OSError:
+        _mark(folder)  # foreign files are left: keep the marker so we can finish later
+        return False
+    return True
+
+
+def check_output(out: Path, *, force: bool = False) -> None:
+    """Refuse an output path whose present content dytem_fast did not write: an existing
+    file that is not a dytem_fast results file, a folder without our marker, a symbolic
+    link, or a staging folder that is not ours. ``force``: replace them anyway."""
+    if out.is_symlink() and not force:
+        raise ValidationError("output", str(out), "is a symbolic link; give the real path, or "
+                              "--force to replace the link")
+    if out.is_dir():
+        if not force and not _is_ours(out):
+            raise ValidationError("output", str(out), "is an existing folder not written by dytem "
+                                  f"sweep (no {MARKER} marker in it); choose another output, or "
+                                  "--force to replace it and everything in it")
+    elif out.exists() and not force and not _is_results_file(out):
+        raise ValidationError("output", str(out), "is an existing file that is not a dytem_fast "
+                              "results file (or is damaged); choose another output, or --force "
+                              "to replace it")
+    staging = staging_dir(out)
+    if (staging.exists() or staging.is_symlink()) and not force and not _is_ours(staging):
+        raise ValidationError("output", str(staging), "exists and was not created by dytem sweep "
+                              "(its parts are staged there); remove or rename it, or --force")
+
+
 def _move_aside(path: Path) -> Path | None:
     if not path.exists() and not path.is_symlink():
         return None
@@ -338,54 +587,121 @@ def _move_aside(path: Path) -> Path | None:
 
 
 def _remove(path: Path | None) -> None:
+    """Remove a file (or link) that dytem_fast wrote."""
     if path is None:
         return
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path, ignore_errors=True)
+    with contextlib.suppress(FileNotFoundError):
+        path.unlink()
+
+
+def _remove_replaced(trash: Path | None, force: bool) -> None:
+    """Remove a previous output moved aside (checked by check_output: ours, or forced)."""
+    if trash is None:
+        return
+    if trash.is_dir() and not trash.is_symlink():
+        _remove_ours(trash, force=force)
     else:
-        with contextlib.suppress(FileNotFoundError):
-            path.unlink()
+        _remove(trash)
 
 
-def _final_meta(plan: Plan, layout: str, part_meta: dict) -> dict:
-    meta = {k: v for k, v in part_meta.items() if not k.startswith("_") and k not in ("chunk",)}
+# ----------------------------------------------------------------- the manifest
+def _entry(path: Path, rows: int) -> dict:
+    sha, size = file_sha256(path)
+    return {"sha256": sha, "bytes": size, "rows": int(rows)}
+
+
+def _plan_from_parts(staging: Path, n: int, chash: str) -> Plan | None:
+    """The plan of an interrupted run whose manifest is damaged, from the first part that
+    passes its own data checksum and was written by this sweep; refuses parts of another
+    sweep as a changed manifest would be."""
+    other = None
+    for p in _parts_in(staging):
+        try:
+            _, meta = _read_checked(p)
+        except Damaged:
+            continue
+        cp = meta.get("chunk_points")
+        if meta.get("content_hash") == chash and _is_int(cp) and 1 <= cp <= MAX_POINTS:
+            return Plan(n, cp, chash)
+        other = meta.get("content_hash")
+    if other is not None:
+        raise ValidationError("resume", str(staging), "the sweep changed since the interrupted run "
+                              "(its parts have another content hash); restore it, or delete that "
+                              "folder to start over")
+    return None
+
+
+# ------------------------------------------------------------------- the merge
+def _final_meta(plan: Plan, layout: str, part_meta: dict, part_digests: list) -> dict:
+    from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY
+
+    drop = ("chunk", DIGEST_KEY, COLUMN_DIGESTS_KEY)
+    meta = {k: v for k, v in part_meta.items() if not k.startswith("_") and k not in drop}
     meta.update(content_hash=plan.content_hash, run_key=plan.key, chunks=plan.chunks,
-                chunk_points=plan.chunk_points, points=plan.points, layout=layout)
+                chunk_points=plan.chunk_points, points=plan.points, layout=layout,
+                part_sha256=part_digests)
     return meta
 
 
-def _finalize(staging: Path, output: Path, plan: Plan, layout: str) -> None:
+def _checked_parts(staging: Path, plan: Plan, entries: dict, save: Callable) -> list:
+    """Every part's table, each checked again right before the merge (bytes against the
+    manifest, data against its checksum); a part that fails now is removed and the run
+    stops with the --resume hint."""
+    tables = []
+    for i in range(plan.chunks):
+        name = plan.part_name(i)
+        try:
+            tables.append(check_part(staging / name, plan, i, entries.get(name)))
+        except Damaged as exc:
+            _remove(staging / name)
+            entries.pop(name, None)
+            save()
+            raise IncompleteSweep(f"part {name} {exc} at the merge; it was removed: rerun with "
+                                  "--resume to compute it") from None
+    return tables
+
+
+def _finalize(staging: Path, output: Path, plan: Plan, layout: str, entries: dict,
+              save: Callable, force: bool) -> list[str]:
     """Move the complete set of parts to the output path: merged into one file, or the
-    folder renamed. The previous output is replaced only once the new one is complete."""
+    folder renamed. The previous output is replaced only once the new one is complete.
+    Returns notes for the user (a staging folder that held foreign files)."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
-    from .results import META_KEY, write_atomic
+    from .results import DIGEST_KEY, META_KEY, with_metadata, write_atomic
 
-    parts = [staging / plan.part_name(i) for i in range(plan.chunks)]
+    tables = _checked_parts(staging, plan, entries, save)
+    metas = [json.loads(t.schema.metadata[META_KEY]) for t in tables]
+    digests = [m[DIGEST_KEY] for m in metas]
+    check_output(output, force=force)  # again: the path may have changed while we ran
+    notes = []
     if layout == "file":
-        tables = [pq.read_table(p) for p in parts]
-        schema_meta = dict(tables[0].schema.metadata or {})
-        first = json.loads(schema_meta[META_KEY])
-        schema_meta[META_KEY] = json.dumps(_final_meta(plan, "file", first), default=str).encode()
+        pandas_meta = {k: v for k, v in (tables[0].schema.metadata or {}).items() if k != META_KEY}
         table = pa.concat_tables([t.replace_schema_metadata(None) for t in tables])
-        table = table.replace_schema_metadata(schema_meta)
+        del tables
+        table = with_metadata(table.replace_schema_metadata(pandas_meta),
+                              _final_meta(plan, "file", metas[0], digests))
         tmp = output.with_name(f".{output.name}.merge-{os.getpid()}.parquet.tmp")
+        trash = None
         try:
             write_atomic(table, tmp)
-            trash = _move_aside(output) if output.is_dir() else None
+            trash = _move_aside(output) if output.is_dir() or output.is_symlink() else None
             os.replace(tmp, output)
         finally:
             _remove(tmp)
-        _remove(trash)
-        _remove(staging)
+        _remove_replaced(trash, force)
+        if not _remove_ours(staging):
+            notes.append(f"{staging} holds files dytem_fast did not write; they were left there")
     else:
-        _write_json_atomic({**_read_manifest(staging), "complete": True}, staging / MANIFEST)
+        del tables
+        manifest = _read_manifest(staging) or {}
+        _write_json_atomic({**manifest, "complete": True}, staging / MANIFEST)
         with contextlib.suppress(FileNotFoundError):
             (staging / LOCK).unlink()
         trash = _move_aside(output)
         os.rename(staging, output)
-        _remove(trash)
+        _remove_replaced(trash, force)
+    return notes
 
 
 def _output_state(output: Path) -> dict | None:
@@ -468,7 +784,9 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
               progress: Callable[[int, int], None] | None = None,
               chunk_points: int | None = None, layout: str = "auto",
               confirm: Callable[[Estimate], bool] | None = None,
-              limit: int | None = None) -> SweepSummary:
+              limit: int | None = None, force: bool = False, allow_outside: bool = False,
+              notify: Callable[[str], None] | None = None,
+              security: dict | None = None) -> SweepSummary:
     """Run a sweep (a :class:`~dytem_fast.config.SweepSpec` or a sweep file path) into
     Parquet parts and move the result to ``output`` (default: the spec's ``output``).
 
@@ -489,16 +807,28 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
     confirm: called with an :class:`Estimate` when the grid exceeds ``limit`` (default
       config.MAX_POINTS_WITHOUT_CONFIRMATION); it returns True to go on. Without it, or if
       it returns False, :class:`ConfirmationRequired` (a ValidationError) is raised.
+    force: replace an existing output (file or folder) that dytem_fast did not write;
+      without it such a path is refused (:func:`check_output`).
+    allow_outside: let the spec's own ``output`` lie outside the sweep file's folder and
+      the current folder (an ``output`` argument is the caller's choice and always allowed).
+    notify: called with a line for the user: a damaged part recomputed, a damaged
+      manifest rebuilt, a finished output repaired.
+    security: for a ``tls://`` scheduler, {"tls_ca_file", "tls_client_cert",
+      "tls_client_key"} (paths of PEM files), as distributed.Security takes them.
     """
     from .config import MAX_POINTS_WITHOUT_CONFIRMATION, SweepSpec, load_sweep
 
     t_start = time.perf_counter()
+    notify = notify or (lambda line: None)
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec)
     out = Path(output) if output is not None else Path(spec.output)
     if out.suffix != ".parquet":
         raise ValidationError("output", str(out), "results are written as a .parquet file (or dataset folder)")
     out = out.absolute()
+    if output is None and not allow_outside:
+        check_inside(out, spec.path)
+    check_output(out, force=force)
     if layout not in LAYOUTS:
         raise ValidationError("layout", layout, f"must be one of {', '.join(LAYOUTS)}")
     if chunk_points is not None and (isinstance(chunk_points, bool) or not isinstance(chunk_points, (int, np.integer))
@@ -514,9 +844,9 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
     if scheduler is not None:
         from . import distributed as D
 
-        backend = D.connect(scheduler)
+        backend = D.connect(scheduler, security=security, notify=notify)
     try:
-        if n > limit:
+        if n > limit or work_units(spec) > limit:  # many points, or few of much work each
             if backend is not None:
                 cores = backend.cores()
             else:
@@ -526,12 +856,13 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
             est = estimate(spec, cores=cores, todo=n - _points_done(out, n) if resume else None)
             if confirm is None or not confirm(est):
                 raise ConfirmationRequired(
-                    "grid", n, f"{est}; above the limit of {limit} points without confirmation "
-                               "(pass --yes to start)")
+                    "grid", n, f"{est}; above the limit of {limit} points (of {REFERENCE_CYCLES} "
+                               "mesh cycles each) without confirmation (pass --yes to start)")
         grid = grid_of(spec)
         if backend is not None and chunk_points is None:  # enough tasks for every Dask slot
             chunk_points = max(1, min(default_chunk_points(n), math.ceil(n / (4 * backend.slots()))))
-        summary = _execute(spec, grid, out, backend, threads, resume, progress, chunk_points, layout)
+        summary = _execute(spec, grid, out, backend, threads, resume, progress, chunk_points, layout,
+                           force, notify)
     finally:
         if backend is not None:
             backend.close()
@@ -540,50 +871,71 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
 
 
 def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, chunk_points,
-             layout: str) -> SweepSummary:
+             layout: str, force: bool, notify: Callable[[str], None]) -> SweepSummary:
     from .results import to_table, write_atomic
 
     n = grid.size
     settings = dict(grid.settings.__dict__)
     chash = content_hash(spec.text, grid)
     staging = staging_dir(out)
-    if resume and not staging.is_dir():
+    if resume and not staging.exists():
         prior = _output_state(out)
         if prior and prior.get("content_hash") is not None:
             if prior["content_hash"] != chash:
                 raise ValidationError("resume", str(spec.path), f"{out} was written by a different "
                                       f"sweep (content hash {str(prior['content_hash'])[:12]} != "
                                       f"{chash[:12]}); run without --resume to replace it")
-            rows, failed, unsettled, failures = _tally(out)  # already complete: nothing to do
-            chunks = int(prior.get("chunks", 1))
-            return SweepSummary(out, rows, failed, 0, chunks, 0.0, unsettled, chunks,
-                                prior.get("layout", "file"), chash, "none", failures)
+            problems = verify(out, points=n, content_hash=chash)
+            if not problems:  # complete and intact: nothing to do
+                rows, failed, unsettled, failures = _tally(out)
+                chunks = int(prior.get("chunks", 1))
+                return SweepSummary(out, rows, failed, 0, chunks, 0.0, unsettled, chunks,
+                                    prior.get("layout", "file"), chash, "none", failures)
+            notify(f"{out}: {problems[0]}{f' (and {len(problems) - 1} more)' if len(problems) > 1 else ''}; "
+                   "repairing it: what verifies is kept, the rest recomputed")
+            _unpack(out, staging, prior, n, chash, force)
+    if (staging.exists() or staging.is_symlink()) and not _is_ours(staging):
+        if not force:  # check_output refused it already; kept for library callers
+            raise ValidationError("output", str(staging), "exists and was not created by dytem sweep")
+        _remove_ours(staging, force=True) if staging.is_dir() and not staging.is_symlink() else staging.unlink()
     staging.mkdir(parents=True, exist_ok=True)
+    _mark(staging)
     with _locked(staging):
-        manifest = _read_manifest(staging)
+        raw = _read_manifest(staging)
         parts = _parts_in(staging)
-        if manifest is None and parts:
-            raise ValidationError("output", str(staging), "holds parts but no readable _manifest.json; "
-                                  "delete the folder to start over")
-        if manifest is not None and parts and not resume:
+        if parts and not resume:
+            total = raw.get("chunks", "?") if isinstance(raw, dict) else "?"
             raise ValidationError("output", str(out), f"an interrupted run of this output exists in "
-                                  f"{staging} ({len(parts)} of {manifest.get('chunks', '?')} parts); "
+                                  f"{staging} ({len(parts)} of {total} parts); "
                                   "rerun with --resume to finish it, or delete that folder to start over")
-        if manifest is not None and resume:
-            if manifest.get("content_hash") != chash:
+        plan, entries = None, {}
+        if resume and raw is not None:
+            if isinstance(raw.get("content_hash"), str) and raw["content_hash"] != chash:
                 raise ValidationError("resume", str(spec.path), "the sweep changed since the interrupted "
                                       f"run in {staging} (content hash {chash[:12]} != "
-                                      f"{str(manifest.get('content_hash'))[:12]}: the sweep file, a system "
+                                      f"{str(raw.get('content_hash'))[:12]}: the sweep file, a system "
                                       "file it names, or the dytem_fast version differs); restore it, or "
                                       "delete that folder to start over")
-            plan = Plan(n, int(manifest["chunk_points"]), chash)
-        else:  # a fresh start (a folder without complete parts holds nothing to keep)
+            try:
+                plan = validate_manifest(raw, n, chash)
+                entries = dict(raw.get("parts", {}))
+            except Damaged as exc:
+                if parts:
+                    notify(f"{staging / MANIFEST} is damaged ({exc}); rebuilt from the parts that verify")
+        if plan is None and resume and parts:
+            plan = _plan_from_parts(staging, n, chash)
+        if plan is None:  # a fresh start (a folder without parts holds nothing to keep)
             plan = Plan(n, int(chunk_points or default_chunk_points(n)), chash)
-            _write_json_atomic({"format": FORMAT, "content_hash": chash, "run_key": plan.key,
-                                "points": n, "chunk_points": plan.chunk_points, "chunks": plan.chunks,
-                                "sweep_path": str(spec.path), "title": spec.title,
-                                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())},
-                               staging / MANIFEST)
+        manifest = {"format": FORMAT, "content_hash": chash, "run_key": plan.key, "points": n,
+                    "chunk_points": plan.chunk_points, "chunks": plan.chunks,
+                    "sweep_path": str(spec.path), "title": str(spec.title),
+                    "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "parts": entries}
+        lock = threading.Lock()
+
+        def save() -> None:
+            with lock:
+                _write_json_atomic(manifest, staging / MANIFEST)
+
         if layout == "auto":
             layout = "file" if n <= SINGLE_FILE_MAX_POINTS else "dataset"
         for tmp in staging.glob(".*.tmp"):  # left by a killed writer
@@ -592,17 +944,31 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
         for p in _parts_in(staging):  # a part of another chunking cannot be trusted
             if p.name not in expected:
                 _remove(p)
+        for name in list(entries):
+            if name not in expected:
+                entries.pop(name)
         todo, skipped = [], 0
         for i in range(plan.chunks):
-            p = staging / plan.part_name(i)
-            if p.exists() and part_ok(p, plan, i):
-                skipped += 1
-            else:
-                _remove(p)  # half written or foreign: recomputed
+            name = plan.part_name(i)
+            p = staging / name
+            if not p.exists():
+                entries.pop(name, None)
                 todo.append(i)
+                continue
+            try:
+                check_part(p, plan, i, entries.get(name))
+            except Damaged as exc:
+                notify(f"part {name} {exc}: recomputed")
+                _remove(p)
+                entries.pop(name, None)
+                todo.append(i)
+                continue
+            if name not in entries:  # written just before a kill, or the manifest was rebuilt
+                entries[name] = _entry(p, plan.rows(i).size)
+            skipped += 1
+        save()
         cats = _categories(grid)
         done_points = [n - sum(plan.rows(i).size for i in todo)]
-        lock = threading.Lock()
 
         def on_points(k: int) -> None:
             if k and progress is not None:
@@ -611,13 +977,19 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                     progress(done_points[0], n)
 
         computed = [0]
+        extra_meta = {"systems": _systems_provenance(spec)}
 
         def on_done(i: int, red, status) -> None:
             rows = plan.rows(i)
             df = chunk_frame(grid, rows, red, status, cats)
             extra = {"content_hash": plan.content_hash, "run_key": plan.key, "chunk": i,
-                     "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": n}
-            write_atomic(to_table(df, spec.text, settings, extra), staging / plan.part_name(i))
+                     "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": n,
+                     **extra_meta}
+            path = staging / plan.part_name(i)
+            write_atomic(to_table(df, spec.text, settings, extra), path)
+            with lock:
+                entries[path.name] = _entry(path, rows.size)
+            save()
             computed[0] += 1
 
         if progress is not None:
@@ -637,10 +1009,180 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
         if missing:
             raise IncompleteSweep(f"{len(missing)} of {plan.chunks} parts were not written (first: "
                                   f"chunk {missing[0]}); rerun with --resume to compute them")
-        _finalize(staging, out, plan, layout)
+        for note in _finalize(staging, out, plan, layout, entries, save, force):
+            notify(note)
     rows, failed, unsettled, failures = _tally(out)
     return SweepSummary(out, rows, failed, computed[0], skipped, 0.0, unsettled, plan.chunks,
                         layout, chash, name, failures)
+
+
+def _systems_provenance(spec) -> dict:
+    """Per case: the static mesh load W0 and, for a system file, its path and text."""
+    out = {}
+    sources = getattr(spec, "system_sources", {}) or {}
+    for name, sys_ in spec.systems.items():
+        entry = {"w0": float(sys_.static_load)}
+        if name in sources:
+            entry.update(sources[name])
+        out[name] = entry
+    return out
+
+
+def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bool) -> None:
+    """Turn a damaged finished output back into a staging folder of the parts that still
+    verify, so that the resume recomputes only the others. A dataset folder is the
+    staging folder renamed; a file is cut into its chunks, each kept if its rows match
+    the data checksum the merge recorded for that part."""
+    import pyarrow.parquet as pq
+
+    from .results import META_KEY, with_metadata, write_atomic
+
+    if out.is_dir():
+        if not _is_ours(out) and not force:
+            raise ValidationError("output", str(out), f"is a folder without the {MARKER} marker; "
+                                  "it is not repaired (--force: replace it)")
+        os.rename(out, staging)
+        return
+    staging.mkdir(parents=True, exist_ok=True)
+    _mark(staging)
+    cp, digests = prior.get("chunk_points"), prior.get("part_sha256")
+    if not _is_int(cp) or not 1 <= cp <= MAX_POINTS or not isinstance(digests, list):
+        return  # nothing to cut by: everything is recomputed
+    plan = Plan(n, cp, chash)
+    if len(digests) != plan.chunks:
+        return
+    try:
+        table = pq.read_table(out)
+    except Exception:
+        return
+    from .results import table_digest
+
+    drop = ("part_sha256", "layout", "data_sha256", "column_sha256")
+    base = {k: v for k, v in prior.items() if k not in drop}
+    pandas_meta = {k: v for k, v in (table.schema.metadata or {}).items() if k != META_KEY}
+    entries = {}
+    for i in range(plan.chunks):
+        rows = plan.rows(i)
+        if rows.size == 0 or rows[-1] >= table.num_rows:
+            continue
+        sl = table.slice(int(rows[0]), rows.size).replace_schema_metadata(pandas_meta)
+        if table_digest(sl)[0] != digests[i] or \
+                not np.array_equal(sl.column("point").to_numpy(), rows):
+            continue
+        path = staging / plan.part_name(i)
+        write_atomic(with_metadata(sl, {**base, "chunk": i}), path)
+        entries[path.name] = _entry(path, rows.size)
+    _write_json_atomic({"format": FORMAT, "content_hash": chash, "run_key": plan.key, "points": n,
+                        "chunk_points": cp, "chunks": plan.chunks, "parts": entries},
+                       staging / MANIFEST)
+
+
+# ------------------------------------------------------------------ verification
+def verify(path: str | Path, *, points: int | None = None,
+           content_hash: str | None = None) -> list[str]:
+    """What is wrong with a results file or dataset folder ([] if nothing): each part's
+    bytes against the manifest, each file's data against its own checksum and its
+    column statistics against its data, the rows against the grid (every point once,
+    in order), and the dataset's parts against its manifest. ``points`` and
+    ``content_hash``: what the sweep expects (a resume), else what the output says."""
+    path = Path(path)
+    if not path.exists():
+        raise ValidationError("results", str(path), "file not found")
+    if path.is_dir():
+        return _verify_dataset(path, points, content_hash)
+    return _verify_file(path, points, content_hash)
+
+
+def _verify_file(path: Path, points, chash) -> list[str]:
+    try:
+        table, meta = _read_checked(path)
+    except Damaged as exc:
+        return [f"{path.name} {exc}"]
+    problems = _check_statistics(path)
+    if chash is not None and meta.get("content_hash") != chash:
+        problems.append(f"{path.name} was written by another sweep")
+    want = points if points is not None else meta.get("points")
+    if _is_int(want) and "point" in table.column_names:
+        if not np.array_equal(table.column("point").to_numpy(), np.arange(want)):
+            problems.append(f"{path.name} holds {table.num_rows} rows, not the grid's {want} in order")
+    elif _is_int(want) and table.num_rows != want:
+        problems.append(f"{path.name} holds {table.num_rows} rows, not {want}")
+    return problems
+
+
+def _check_statistics(path: Path) -> list[str]:
+    """Row-group min/max statistics that disagree with the data (readers such as DuckDB
+    skip row groups by them, so a damaged statistic gives wrong answers)."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(path)
+    out = []
+    for g in range(pf.metadata.num_row_groups):
+        rg = pf.metadata.row_group(g)
+        table = None
+        for j in range(rg.num_columns):
+            col = rg.column(j)
+            st = col.statistics
+            if st is None or not st.has_min_max or col.path_in_schema not in pf.schema_arrow.names:
+                continue
+            if table is None:
+                table = pf.read_row_group(g)
+            arr = table.column(col.path_in_schema)
+            if arr.null_count == len(arr):
+                continue
+            try:
+                mm = pc.min_max(arr.cast(arr.type.value_type) if hasattr(arr.type, "value_type") else arr)
+                lo, hi = mm["min"].as_py(), mm["max"].as_py()
+            except Exception:
+                continue
+            if isinstance(lo, (int, float)) and not isinstance(lo, bool) and (st.min != lo or st.max != hi):
+                out.append(f"{path.name}: the statistics of column {col.path_in_schema} in row group "
+                           f"{g} disagree with its data")
+    return out
+
+
+def _verify_dataset(folder: Path, points, chash) -> list[str]:
+    problems = []
+    if not _is_ours(folder):
+        problems.append(f"{folder} has no {MARKER} marker (not written by dytem sweep)")
+    raw = _read_manifest(folder)
+    try:
+        plan = validate_manifest(raw, points, chash)
+    except Damaged as exc:
+        return problems + [str(exc) if raw is not None else "_manifest.json is missing or not JSON"]
+    if not raw.get("complete"):
+        problems.append("_manifest.json does not mark the dataset complete (an interrupted run: "
+                        "dytem sweep --resume)")
+    entries = raw.get("parts", {})
+    expected = {plan.part_name(i) for i in range(plan.chunks)}
+    for p in _parts_in(folder):
+        if p.name not in expected:
+            problems.append(f"{p.name} is not a part of this run (readers of the folder would read it)")
+    for i in range(plan.chunks):
+        name = plan.part_name(i)
+        if name not in entries:
+            problems.append(f"{name} has no checksum in _manifest.json" if (folder / name).exists()
+                            else f"{name} is missing")
+            continue
+        try:
+            check_part(folder / name, plan, i, entries[name])
+        except Damaged as exc:
+            problems.append(f"{name} {exc}")
+            continue
+        problems += _check_statistics(folder / name)
+    return problems
+
+
+def check_inside(out: Path, sweep_path: Path) -> None:
+    """A sweep file's ``output`` must lie in the sweep file's folder or the current folder
+    (or below them): a sweep file from elsewhere cannot write into the user's other
+    directories. The real paths count (``..`` and symbolic links resolved)."""
+    target = Path(os.path.realpath(out))
+    roots = [Path(os.path.realpath(Path(sweep_path).absolute().parent)), Path(os.path.realpath(Path.cwd()))]
+    if not any(target == r or r in target.parents for r in roots):
+        raise ValidationError("output", str(out), "lies outside the sweep file's folder and the "
+                              "current folder; give it with -o, or pass --allow-outside")
 
 
 def iter_parts(path: str | Path) -> Iterable[Path]:

@@ -174,7 +174,7 @@ def test_ctrl_c_of_a_local_cluster_sweep(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err
     parts = list(staging.glob("part-*.parquet"))
-    assert 2 <= len(parts) < 24 and all(store._part_meta(p) is not None for p in parts)
+    assert 2 <= len(parts) < 24 and all(store._read_checked(p) for p in parts)  # each passes its data checksum
 
 
 def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
@@ -228,4 +228,4 @@ def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err and "--resume" in err
     parts = list(staging.glob("part-*.parquet"))
-    assert len(parts) < 48 and all(store._part_meta(p) is not None for p in parts)
+    assert len(parts) < 48 and all(store._read_checked(p) for p in parts)  # each passes its data checksum

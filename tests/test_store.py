@@ -193,7 +193,8 @@ def test_resume_removes_temporaries_and_foreign_parts_in_a_dataset(tiny):
     assert out.is_dir()
     names = sorted(p.name for p in out.iterdir())
     plan = store.Plan(24, 4, chash)
-    assert names == sorted([plan.part_name(i) for i in range(6)] + ["_manifest.json"]), names
+    # the parts, the manifest and the marker of a folder dytem_fast wrote (readers skip "_" files)
+    assert names == sorted([plan.part_name(i) for i in range(6)] + ["_manifest.json", "_dytem_fast"]), names
     same_rows(read_results(out), reference(tiny))
 
 

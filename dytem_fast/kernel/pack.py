@@ -94,6 +94,16 @@ METRIC_DOC = {
 SETTLED_TOLERANCE = 0.01  # of W0
 
 
+#: cost limits of one operating point (issue 15): far above any study (the paper runs
+#: 100 + 20 cycles at 50 points), low enough that a slip (1e9) is an error, not a job
+#: that fills the memory (the kernel holds 6 x points_per_cycle floats per thread, a
+#: history 16 floats per output point) or runs for weeks
+SETTINGS_MAX = {"settle_cycles": 100_000, "record_cycles": 10_000, "points_per_cycle": 10_000,
+                "substeps": 10_000}
+MAX_RECORD_POINTS = 2_000_000
+MAX_STEPS_LIMIT = 10**12
+
+
 @dataclass(frozen=True)
 class Settings:
     """Run settings of one operating point (validated)."""
@@ -123,6 +133,13 @@ class Settings:
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < lo:
                 raise ValidationError(key, val, f"must be a whole number >= {lo}")
+            if val > SETTINGS_MAX[key]:
+                raise ValidationError(key, val, f"must be <= {SETTINGS_MAX[key]:.0e} (a cost limit: "
+                                      "split the run, or use start = \"shooting\" for steady states)")
+        if self.record_cycles * self.points_per_cycle > MAX_RECORD_POINTS:
+            raise ValidationError("record_cycles", self.record_cycles, f"x points_per_cycle "
+                                  f"({self.points_per_cycle}) must be <= {MAX_RECORD_POINTS:.0e} "
+                                  "output points (the history's memory)")
         for key in ("rtol", "atol", "max_step"):
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
@@ -130,8 +147,8 @@ class Settings:
         if self.rtol < 1e-13:
             raise ValidationError("rtol", self.rtol, "must be >= 1e-13 (double precision)")
         if self.max_steps is not None and (isinstance(self.max_steps, bool) or not isinstance(
-                self.max_steps, (int, np.integer)) or self.max_steps < 1):
-            raise ValidationError("max_steps", self.max_steps, "must be a whole number >= 1")
+                self.max_steps, (int, np.integer)) or not 1 <= self.max_steps <= MAX_STEPS_LIMIT):
+            raise ValidationError("max_steps", self.max_steps, f"must be a whole number from 1 to {MAX_STEPS_LIMIT:.0e}")
         for key in ("locate_switches", "breakpoints"):
             if not isinstance(getattr(self, key), (bool, np.bool_)):
                 raise ValidationError(key, getattr(self, key), "must be true or false")
