@@ -70,7 +70,7 @@ class _Profile:
             k = prof.kinds.setdefault(kind, [0, 0.0, 0])
             k[0] += 1
             k[1] += dt
-            k[2] += int(args[-2][21])  # R_STEPS
+            k[2] += int(args[22][dopri5.R_STEPS])  # run_point's reductions array: its steps
             return out
 
         def jacobian(pm, u, g0):

@@ -59,10 +59,17 @@ def _guard(func):
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        import warnings
+
         from .errors import ValidationError
 
+        def one_line(message, category, filename, lineno, file=None, line=None):
+            typer.echo(printable(f"warning: {message}"), err=True)
+
         try:
-            return func(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.showwarning = one_line  # plausibility warnings: one line each
+                return func(*args, **kwargs)
         except typer.Exit:
             raise
         except ValidationError as exc:
@@ -290,6 +297,7 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
 
     spec = load_sweep(sweep_file)
     out = Path(output or spec.output).absolute()
+    out = Path(os.path.realpath(out.parent)) / out.name  # "a/../b" must not create "a"
     if output is None and not allow_outside:
         check_inside(out, spec.path)
     check_output(out, force=force)

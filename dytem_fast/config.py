@@ -208,6 +208,12 @@ def load_system(spec: str | Path, base_dir: Path | None = None, key: str = "syst
     if base_dir is not None and not path.is_absolute():
         path = base_dir / path
     data, _ = read_toml(path)
+    from .system import OVERRIDES
+
+    if not set(data) & ({"preset", "name", "mesh", "gears"} | set(OVERRIDES)):
+        # say nothing of its content: the path may name any TOML file
+        raise ValidationError(key, s, "is not a system file (none of its keys is a system key "
+                                      "such as preset, mesh or bearing_stiffness)")
     return system_from_mapping(data, path.parent)
 
 

@@ -43,8 +43,8 @@ HARD_BOUNDS = {
     "teeth_gear": (5, 5000),
     "base_radius_pinion": (1e-4, 10.0),
     "base_radius_gear": (1e-4, 50.0),
-    "bearing_stiffness_pinion": (1e3, 1e14),
-    "bearing_stiffness_gear": (1e3, 1e14),
+    "bearing_stiffness_pinion": (1e3, 1e15),
+    "bearing_stiffness_gear": (1e3, 1e15),
     "shaft_stiffness_pinion": (1e-2, 1e12),
     "shaft_stiffness_gear": (1e-2, 1e12),
     "mass_pinion": (1e-5, 1e6),
@@ -55,8 +55,8 @@ HARD_BOUNDS = {
 #: field -> (warn below, warn above): possible, but worth a second look
 SOFT_BOUNDS = {
     "teeth_pinion": (6, 300),
-    "bearing_stiffness_pinion": (1e5, 1e12),
-    "bearing_stiffness_gear": (1e5, 1e12),
+    "bearing_stiffness_pinion": (1e5, 1e13),  # the paper's "rigid" bearings (A, B): 3.5e12
+    "bearing_stiffness_gear": (1e5, 1e13),
     "shaft_damping_ratio": (0.0, 1.0),
     "mesh_damping_ratio": (0.0, 1.0),
 }
@@ -71,12 +71,12 @@ def check_system(system) -> None:
     for name, (lo, hi) in HARD_BOUNDS.items():
         val = getattr(system, name)
         if val is not None and not lo <= val <= hi:
-            raise ValidationError(name, val, f"outside any spur-gear drive ({lo:g} to {hi:g} "
-                                  f"SI units; a bare number is SI: check the unit)")
+            raise ValidationError(name, val, f"outside any spur-gear drive (allowed: {lo:g} to "
+                                  f"{hi:g} {_unit(name)}; a bare number is SI: check the unit)")
     for name, (lo, hi) in SOFT_BOUNDS.items():
         val = getattr(system, name)
         if val is not None and not lo <= val <= hi:
-            _warn(f"{name} = {val:g}: unusual for a spur-gear drive ({lo:g} to {hi:g} SI units)")
+            _warn(f"{name} = {val:g}: unusual for a spur-gear drive (usual: {lo:g} to {hi:g} {_unit(name)})")
     centre = centre_distance(system)
     b = system.backlash
     if b > BACKLASH_CENTRE_ERROR * centre:
@@ -125,6 +125,12 @@ def _check_modifications(system) -> None:
         if amount > TIP_RELIEF_MODULE_WARN * module:
             _warn(f"tip_relief_{gear} = {amount:g} m is more than {TIP_RELIEF_MODULE_WARN:g} of the "
                   f"module ({module:.4g} m): an unusually long relief")
+
+
+def _unit(name: str) -> str:
+    from .system import _FIELDS
+
+    return _FIELDS[name][0] or "-"
 
 
 def _warn(message: str) -> None:

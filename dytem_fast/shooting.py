@@ -263,7 +263,8 @@ class PeriodMap:
         status = K.run_point(self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
                              int(n_settle), int(n_record), s.points_per_cycle,
                              int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
-                             int(budget), int(s.locate_switches), int(s.breakpoints), out, h)
+                             int(budget), int(s.locate_switches), int(s.breakpoints), out, h,
+                             K.NO_STOP)
         return int(status), out
 
     def _count(self, out):

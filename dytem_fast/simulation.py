@@ -117,7 +117,8 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
                          settings.points_per_cycle, int(settings.solver == "fixed"),
                          settings.substeps, settings.rtol, settings.atol,
                          settings.max_step / p[K.P_FMESH], settings.step_budget,
-                         int(settings.locate_switches), int(settings.breakpoints), red, hist)
+                         int(settings.locate_switches), int(settings.breakpoints), red, hist,
+                         K.NO_STOP)
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]

@@ -735,14 +735,16 @@ def _run_threads(grid, plan: Plan, todo: list[int], threads: int | None,
                  on_done: Callable, on_points: Callable[[int], None]) -> None:
     """Chunks one after the other, each on all threads (blocks of a chunk are shared
     dynamically, so the tail of a chunk is short). Runs in a helper thread; Ctrl-C in
-    the main thread sets ``stop``: the blocks running finish, the rest of the chunk is
-    skipped and not written."""
+    the main thread sets ``stop`` and the kernel's stop flag: the points running end
+    within a few hundred steps (status INTERRUPTED), the chunk is not written, the
+    chunks written before are kept."""
     from .sweeper import default_threads, run_grid
 
     threads = default_threads() if threads is None else int(threads)
     if threads < 1:
         raise ValidationError("threads", threads, "must be >= 1")
     stop = threading.Event()
+    flag = np.zeros(1, np.int64)  # read by the kernel: Ctrl-C ends even a long point at once
     errors: list[BaseException] = []
 
     def loop():
@@ -758,21 +760,29 @@ def _run_threads(grid, plan: Plan, todo: list[int], threads: int | None,
                     on_points(done - last[0])
                     last[0] = done
 
-                red, status = run_grid(sub, threads=threads, progress=prog, stop=stop)
+                red, status = run_grid(sub, threads=threads, progress=prog, stop=stop, stop_flag=flag)
                 if stop.is_set() or (status < 0).any():
                     return
                 on_done(i, red, status)
         except BaseException as exc:  # re-raised in the main thread
             errors.append(exc)
+        finally:
+            finished.set()
 
+    # An Event, not Thread.join: a join interrupted by Ctrl-C can mark the thread stopped
+    # while it still runs (CPython's bpo-45274 handling releases the running thread's
+    # lock), and a second join then returns at once, before the part being written is
+    # complete; the interpreter's exit would kill it halfway.
+    finished = threading.Event()
     worker = threading.Thread(target=loop, name="dytem-sweep", daemon=True)
     worker.start()
     try:
-        while worker.is_alive():
-            worker.join(0.1)
+        while not finished.wait(0.1):
+            pass
     except BaseException:
         stop.set()
-        worker.join()
+        flag[0] = 1  # the points running end within a few hundred steps, unwritten
+        finished.wait()
         raise
     if errors:
         raise errors[0]
@@ -825,7 +835,8 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
     out = Path(output) if output is not None else Path(spec.output)
     if out.suffix != ".parquet":
         raise ValidationError("output", str(out), "results are written as a .parquet file (or dataset folder)")
-    out = out.absolute()
+    # the real folder: "a/../b" must not create "a" on the way (mkdir of the parents)
+    out = Path(os.path.realpath(out.absolute().parent)) / out.name
     if output is None and not allow_outside:
         check_inside(out, spec.path)
     check_output(out, force=force)

@@ -267,9 +267,15 @@ def blocks_of(grid: Grid, block_size: int | None, threads: int) -> list[np.ndarr
 
 def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | None = None,
              block_size: int | None = None, progress: Callable[[int, int], None] | None = None,
-             stop: threading.Event | None = None) -> tuple[np.ndarray, np.ndarray]:
+             stop: threading.Event | None = None,
+             stop_flag: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Run the grid's points (all, or ``points``); returns (reductions, status) for all
-    rows (rows not run hold NaN reductions and status -1)."""
+    rows (rows not run hold NaN reductions and status -1).
+
+    stop: blocks not yet started are skipped once it is set. stop_flag: an int64[1]
+    array the kernel reads every few hundred steps; the caller sets it to 1 to end the
+    points running now too (their status is INTERRUPTED): Ctrl-C within milliseconds
+    even inside one long point."""
     s = grid.settings
     if s.start == "shooting":  # the time-marching kernel would silently march instead
         raise ValidationError("start", s.start, "a shooting sweep runs by "
@@ -294,7 +300,7 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
     def work(block):
         if stop is not None and stop.is_set():
             return 0
-        K.run_block(block, *args, red, status)
+        K.run_block(block, *args, red, status, K.NO_STOP if stop_flag is None else stop_flag)
         return block.size
 
     done = 0

@@ -143,6 +143,9 @@ class GearSystem:
             raise ValidationError("mesh", f"STE at {self.mesh.static_load:.10g} N",
                                   f"the mesh table must hold the STE at the static load "
                                   f"W0 = TD/R1 = {self.static_load:.10g} N")
+        from .plausibility import check_system  # values far outside any gear drive (issue 15)
+
+        check_system(self)
 
     # ------------------------------------------------------------------ derived
     @property

@@ -380,7 +380,9 @@ def test_huge_grids_are_refused_or_need_confirmation(tmp_path, nums):
     from dytem_fast import store
 
     keys = ["bearing_stiffness", "shaft_stiffness", "backlash", "bearing_damping"]
-    vary = {k: {"start": 1.0 if k != "backlash" else 0.0, "stop": 2.0, "num": n} for k, n in zip(keys, nums)}
+    scale = {"bearing_stiffness": 1e8, "backlash": 1e-5}  # values of a gear drive (plausibility.py)
+    vary = {k: {"start": (1.0 if k != "backlash" else 0.0) * scale.get(k, 1.0),
+                "stop": 2.0 * scale.get(k, 1.0), "num": n} for k, n in zip(keys, nums)}
     path = write(tmp_path, "w.toml", sweep_doc(vary=vary))
     n = 2 * math.prod(nums)
     t0 = time.perf_counter()

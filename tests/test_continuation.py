@@ -351,7 +351,7 @@ def test_every_converged_row_is_a_closed_orbit_of_the_kernel(system_a, both):
         st = K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, z0, 0, 1,
                          s.points_per_cycle, 0, s.substeps, s.rtol, s.atol,
                          s.max_step / p[K.P_FMESH], s.step_budget, 1, 1, red,
-                         np.zeros((0, K.N_HIST)))
+                         np.zeros((0, K.N_HIST)), K.NO_STOP)
         assert st == K.OK
         zT = red[K.R_Y_END:K.R_Y_END + 12]
         for group in ([0, 2, 4, 6], [1, 3, 5, 7], [8, 10], [9, 11]):

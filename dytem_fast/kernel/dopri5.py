@@ -48,6 +48,11 @@ OK = 0
 MAX_STEPS = 1
 STEP_UNDERFLOW = 2
 NON_FINITE = 3
+INTERRUPTED = 4  # the caller set stop[0] (Ctrl-C): the point is unfinished, never a result
+#: the ``stop`` argument of callers that never interrupt (nothing ever writes it)
+NO_STOP = np.zeros(1, np.int64)
+#: attempted steps between two looks at ``stop`` (about 0.1-1 ms of kernel time)
+STOP_POLL = 256
 
 # ------------------------------------------------------------ parameter vector layout
 P_ID, P_I1, P_I2, P_IL, P_M1, P_M2, P_R1, P_R2 = 0, 1, 2, 3, 4, 5, 6, 7
@@ -583,7 +588,7 @@ PROBE_SKIP = 0.25
 @njit(**JIT)
 def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
-              locate, use_bp, red, hist):
+              locate, use_bp, red, hist, stop):
     """Integrate one operating point and reduce its outputs.
 
     The run covers t in [0, (n_settle + n_record) / f_mesh] (whole mesh cycles; the state
@@ -594,6 +599,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     ``fixed`` = 1 runs ``substeps`` equal steps per output interval (no rejection, the
     error estimate still computed; its maximum is reported); else adaptive.
     Returns a status code; ``red`` (N_RED) receives the reductions and counters.
+    ``stop`` (int64[1], shared with the caller) is read every STOP_POLL attempted steps:
+    non-zero ends the run with INTERRUPTED (Ctrl-C inside one long point; issue 15).
     """
     n = 12
     K = np.empty((7, n))
@@ -667,6 +674,9 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     while t < t_end:
         if steps + rejected >= max_steps:
             status = MAX_STEPS
+            break
+        if (steps + rejected) % STOP_POLL == 0 and stop[0] != 0:
+            status = INTERRUPTED
             break
         t_out = j_next * spacing
         # ---- choose the step
@@ -892,7 +902,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
 def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
               periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
-              locate, use_bp, red_out, status_out):
+              locate, use_bp, red_out, status_out, stop):
     """Run the grid points listed in ``points`` one after the other (GIL released).
 
     Point i is system variant ``v = variant[i]`` at mesh frequency ``fmesh[i]``: parameter
@@ -923,6 +933,6 @@ def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, 
             p, km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
             bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
             eng_all[2, eo:eo + ne], eps_all[tb], vy0s[v], n_settle, n_record, ppc, fixed,
-            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red, nh)
+            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red, nh, stop)
         for r in range(N_RED):
             red_out[i, r] = red[r]

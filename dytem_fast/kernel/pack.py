@@ -25,7 +25,7 @@ STARTS = ("steady", "transient", "shooting")  # shooting: dytem_fast/shooting.py
 SOLVERS = ("adaptive", "fixed")
 
 STATUS_NAMES = {K.OK: "ok", K.MAX_STEPS: "max_steps", K.STEP_UNDERFLOW: "step_underflow",
-                K.NON_FINITE: "non_finite"}
+                K.NON_FINITE: "non_finite", K.INTERRUPTED: "interrupted"}
 STATUS_MESSAGES = {
     K.OK: "",
     K.MAX_STEPS: "maximum number of steps reached before the end of the run; raise max_steps "
@@ -34,6 +34,7 @@ STATUS_MESSAGES = {
                       "for the tolerances (check the inputs, or loosen rtol/atol)",
     K.NON_FINITE: "the state became non-finite (inf or NaN); the system is unstable at this "
                   "point or the fixed step is too large (use more substeps or the adaptive solver)",
+    K.INTERRUPTED: "stopped by Ctrl-C before the end of the run (never written as a result)",
 }
 
 #: Metric name -> unit. Every simulate() metric and every sweep result column has one.

@@ -1,0 +1,405 @@
+"""Issue 15's cases: the output path never destroys a user's files, every failure is one
+``error:`` line (exit 2), cost limits, plausibility, provenance, Ctrl-C in a long point.
+
+Each test reproduces one report of the issue and checks the outcome against the files
+on disk (what is left, what was written, with which mode), not against our own code.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import stat
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from dytem_fast import results, store
+from dytem_fast.cli import app
+from dytem_fast.config import load_sweep
+from dytem_fast.errors import ValidationError, printable
+from dytem_fast.results import META_KEY, read_results
+from dytem_fast.store import run_sweep
+
+runner = CliRunner()
+
+SWEEP = textwrap.dedent("""
+    title = {title}
+    output = "{out}"
+    rpm = {rpm}
+    [settings]
+    settle_cycles = {settle}
+    record_cycles = 2
+    points_per_cycle = 10
+    {extra}
+    [[case]]
+    name = "C"
+    system = "{system}"
+""")
+
+
+def sweep_file(folder: Path, *, out="res.parquet", title='"t"', rpm="[8000.0, 9000.0, 10000.0]",
+               settle=2, extra="", system="ozguven1991-C", name="s.toml") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    path.write_text(SWEEP.format(out=out, title=title, rpm=rpm, settle=settle, extra=extra,
+                                 system=system))
+    return path
+
+
+def one_error_line(res, *words) -> str:
+    """Exit 2, no traceback, exactly one `error:` line, naming every word."""
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+    others = [ln for ln in res.stderr.splitlines() if not ln.startswith(("error:", "warning:"))]
+    assert len(errors) == 1 and not others, res.stderr
+    for w in words:
+        assert w in errors[0], errors[0]
+    return errors[0]
+
+
+def tree(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
+# ------------------------------------------------------------------ output paths
+@pytest.mark.parametrize("layout", ["file", "dataset"])
+def test_an_existing_folder_of_the_user_is_never_replaced(tmp_path, layout):
+    path = sweep_file(tmp_path)
+    victim = tmp_path / "victim.parquet"
+    (victim / "photos").mkdir(parents=True)
+    (victim / "photos" / "a.jpg").write_bytes(b"\xff\xd8 my photo")
+    before = tree(victim)
+    res = runner.invoke(app, ["sweep", str(path), "-o", str(victim), "--layout", layout])
+    one_error_line(res, str(victim), "--force")
+    assert tree(victim) == before
+    res = runner.invoke(app, ["sweep", str(path), "-o", str(victim), "--layout", layout, "--force"])
+    assert res.exit_code == 0, res.output
+    assert len(read_results(victim)) == 3 and not (victim / "photos").exists()
+
+
+def test_an_existing_file_of_another_kind_is_refused(tmp_path):
+    path = sweep_file(tmp_path)
+    victim = tmp_path / "notes.parquet"
+    victim.write_text("my notes")
+    one_error_line(runner.invoke(app, ["sweep", str(path), "-o", str(victim)]), "not a dytem_fast")
+    assert victim.read_text() == "my notes"
+    # a results file of ours is replaced as before
+    res = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "ok.parquet")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "ok.parquet")])
+    assert res.exit_code == 0, res.output
+
+
+def test_a_foreign_staging_folder_is_refused(tmp_path):
+    path = sweep_file(tmp_path)
+    staging = tmp_path / "res.parquet.parts"
+    staging.mkdir()
+    (staging / "mine.txt").write_text("keep")
+    one_error_line(runner.invoke(app, ["sweep", str(path)]), "res.parquet.parts")
+    assert (staging / "mine.txt").read_text() == "keep"
+
+
+def test_the_package_removes_only_its_own_files(tmp_path):
+    """A file the user drops into the staging folder survives the merge (the folder is
+    left with it and a note)."""
+    path = sweep_file(tmp_path)
+    spec = load_sweep(path)
+    staging = store.staging_dir(spec.output)
+    calls = []
+
+    def progress(done, total):
+        if done and not calls:
+            calls.append(1)
+            (staging / "notes.txt").write_text("mine")
+
+    notes = []
+    run_sweep(spec, threads=1, chunk_points=1, progress=progress, notify=notes.append)
+    assert (staging / "notes.txt").read_text() == "mine"
+    assert any("did not write" in n for n in notes)
+    assert sorted(p.name for p in staging.iterdir()) == [store.MARKER, "notes.txt"]
+
+
+@pytest.mark.parametrize("out", ["/tmp/dytem-elsewhere-{pid}/photos.parquet", "../../x.parquet",
+                                 "../outside.parquet"])
+def test_a_sweep_file_cannot_write_outside_its_folder_or_the_current_one(tmp_path, monkeypatch, out):
+    out = out.format(pid=os.getpid())
+    work = tmp_path / "work"
+    path = sweep_file(work / "sweeps", out=out)
+    monkeypatch.chdir(work / "sweeps")
+    res = runner.invoke(app, ["sweep", str(path)])
+    one_error_line(res, "outside", "--allow-outside")
+    assert not list(tmp_path.parent.glob("x.parquet*")) and not (work / "outside.parquet").exists()
+
+
+def test_allow_outside_still_protects_an_existing_tree(tmp_path, monkeypatch):
+    elsewhere = tmp_path / "elsewhere"
+    photos = elsewhere / "photos.parquet"
+    (photos / "2024").mkdir(parents=True)
+    (photos / "2024" / "x.jpg").write_bytes(b"jpg")
+    path = sweep_file(tmp_path / "work", out=photos.as_posix())
+    monkeypatch.chdir(tmp_path / "work")
+    one_error_line(runner.invoke(app, ["sweep", str(path), "--allow-outside"]), "--force")
+    assert (photos / "2024" / "x.jpg").read_bytes() == b"jpg"
+    other = elsewhere / "new.parquet"
+    path = sweep_file(tmp_path / "work", out=other.as_posix())
+    assert runner.invoke(app, ["sweep", str(path), "--allow-outside"]).exit_code == 0
+    assert len(read_results(other)) == 3
+
+
+def test_relative_output_resolves_against_the_sweep_files_folder(tmp_path, monkeypatch):
+    path = sweep_file(tmp_path / "study", out="results/r.parquet")
+    monkeypatch.chdir(tmp_path)  # not the sweep file's folder
+    res = runner.invoke(app, ["sweep", "study/s.toml"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "study" / "results" / "r.parquet").is_file()
+    assert not (tmp_path / "results").exists()
+    assert load_sweep(path).output == (tmp_path / "study" / "results" / "r.parquet")
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o002, 0o077])
+def test_results_honour_the_umask(tmp_path, mask):
+    path = sweep_file(tmp_path)
+    old = os.umask(mask)
+    try:
+        run_sweep(path, tmp_path / "f.parquet", threads=1)
+        run_sweep(path, tmp_path / "d.parquet", threads=1, layout="dataset", chunk_points=1)
+    finally:
+        os.umask(old)
+    want = 0o666 & ~mask
+    assert stat.S_IMODE((tmp_path / "f.parquet").stat().st_mode) == want
+    for p in (tmp_path / "d.parquet").iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) == want, p.name
+
+
+# --------------------------------------------------------------- one-line errors
+@pytest.mark.parametrize("target, word", [
+    ("/proc/dytem-test.parquet", "/proc"),
+    ("/sys/dytem-test.parquet", "/sys"),
+    ("{tmp}/afile/x.parquet", "afile"),
+    ("{tmp}/" + "n" * 300 + ".parquet", "nnnn"),
+])
+def test_os_errors_are_one_line(tmp_path, target, word):
+    (tmp_path / "afile").write_text("a regular file")
+    path = sweep_file(tmp_path)
+    res = runner.invoke(app, ["sweep", str(path), "-o", target.format(tmp=tmp_path)])
+    one_error_line(res, word)
+
+
+def test_a_read_only_output_folder_is_one_line(tmp_path, monkeypatch):
+    """EROFS/EACCES as a read-only mount gives them (as root, chmod cannot make one)."""
+    path = sweep_file(tmp_path)
+
+    def refuse(*a, **k):
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(tmp_path / "ro"))
+
+    monkeypatch.setattr(Path, "mkdir", refuse)
+    one_error_line(runner.invoke(app, ["sweep", str(path), "-o", str(tmp_path / "ro" / "x.parquet")]),
+                   "Read-only file system", str(tmp_path / "ro"))
+
+
+def test_a_full_disk_keeps_the_parts_and_gives_the_resume_hint(tmp_path, monkeypatch):
+    path = sweep_file(tmp_path)
+    real = results.write_atomic
+    count = [0]
+
+    def full_after_two(table, p):
+        count[0] += 1
+        if count[0] > 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(p))
+        return real(table, p)
+
+    monkeypatch.setattr(results, "write_atomic", full_after_two)
+    res = runner.invoke(app, ["sweep", str(path), "--chunk-points", "1"])
+    line = one_error_line(res, "No space left on device", "--resume", "2 complete parts")
+    assert "res.parquet.parts" in line
+    monkeypatch.setattr(results, "write_atomic", real)
+    res = runner.invoke(app, ["sweep", str(path), "--resume"])
+    assert res.exit_code == 0 and "2 of 3 parts were already done" in res.output, res.output
+
+
+def test_non_utf8_sweep_file_and_nul_in_output(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b'title = "\xff\xfe"\n')
+    one_error_line(runner.invoke(app, ["sweep", str(bad)]), "UTF-8")
+    nul = sweep_file(tmp_path, out="a\\u0000b.parquet", name="nul.toml")
+    one_error_line(runner.invoke(app, ["sweep", str(nul)]), "output", "control characters")
+
+
+def test_duplicate_speeds_in_a_sweep_by_shooting(tmp_path):
+    path = sweep_file(tmp_path, rpm="[9000.0, 9000.0, 9100.0]",
+                      extra='start = "shooting"\ndirection = "up"')
+    one_error_line(runner.invoke(app, ["sweep", str(path)]), "rpm", "distinct")
+
+
+@pytest.mark.parametrize("addr, words", [
+    ("tls://10.0.0.1:8786", ["--tls-ca-file"]),
+    ("ws://host:8786", ["scheduler", "tcp://"]),
+    ("tcp://host:99999", ["port"]),
+    ("local:0", ["local:N"]),
+])
+def test_scheduler_addresses(tmp_path, addr, words):
+    path = sweep_file(tmp_path)
+    one_error_line(runner.invoke(app, ["sweep", str(path), "--scheduler", addr]), *words)
+
+
+def test_tls_options_without_tls_are_refused(tmp_path):
+    path = sweep_file(tmp_path)
+    one_error_line(runner.invoke(app, ["sweep", str(path), "--tls-cert", str(path)]), "--tls-cert")
+
+
+def test_a_system_path_to_another_toml_file_echoes_nothing_of_it(tmp_path):
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "secrets.toml").write_text('api_token = "s3cr3t-value"\n')
+    path = sweep_file(tmp_path / "work", system="../other/secrets.toml")
+    line = one_error_line(runner.invoke(app, ["sweep", str(path)]), "not a system file")
+    assert "s3cr3t" not in line and "api_token" not in line
+
+
+def test_control_characters_in_a_title_are_escaped(tmp_path):
+    path = sweep_file(tmp_path, title='"A\\nerror: forged line\\u001b[31m"')
+    res = runner.invoke(app, ["sweep", str(path)])
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert not any(ln.startswith("error: forged") for ln in lines)
+    assert any(ln.startswith("A\\nerror: forged line\\x1b[31m: 3 points") for ln in lines), lines
+    assert printable("a\tb\x7f") == "a\\tb\\x7f" and printable("µm ok") == "µm ok"
+
+
+def test_an_internal_error_is_one_line_with_exit_3(tmp_path, monkeypatch):
+    import dytem_fast.store as st
+
+    path = sweep_file(tmp_path)
+    monkeypatch.setattr(st, "grid_of", lambda spec: 1 / 0)
+    res = runner.invoke(app, ["sweep", str(path)])
+    assert res.exit_code == 3 and "Traceback" not in res.output
+    assert res.stderr.splitlines()[-1].startswith("error: internal error (ZeroDivisionError")
+
+
+# ------------------------------------------------------------------- cost limits
+@pytest.mark.parametrize("key, value", [("settle_cycles", 10**9), ("record_cycles", 10**8),
+                                        ("points_per_cycle", 10**9), ("substeps", 10**6)])
+def test_per_point_cost_has_upper_bounds(tmp_path, key, value):
+    path = sweep_file(tmp_path, extra=f"{key} = {value}", settle=2 if key != "settle_cycles" else 3)
+    text = path.read_text()
+    if key == "settle_cycles":
+        text = text.replace("settle_cycles = 3\n", "")
+    if key == "record_cycles":
+        text = text.replace("record_cycles = 2\n", "")
+    if key == "points_per_cycle":
+        text = text.replace("points_per_cycle = 10\n", "")
+    path.write_text(text)
+    one_error_line(runner.invoke(app, ["sweep", str(path)]), key, "<=")
+
+
+def test_large_per_point_work_needs_confirmation(tmp_path):
+    """4 points of 3000 cycles are the work of 100 points of 120: above a limit of 50
+    points they ask, with an estimate that counts the cycles."""
+    path = sweep_file(tmp_path, rpm="[8000.0, 9000.0, 10000.0, 11000.0]", settle=2998)
+    spec = load_sweep(path)
+    assert store.work_units(spec) == pytest.approx(4 * 3000 / 120)
+    with pytest.raises(store.ConfirmationRequired) as err:
+        run_sweep(spec, limit=50)
+    msg = str(err.value)
+    assert "4 points" in msg and "3000 mesh cycles" in msg and "memory" in msg and "--yes" in msg
+    assert not spec.output.exists()
+
+
+def test_ctrl_c_inside_one_long_point_is_honoured_at_once(tmp_path):
+    """One point of 1e5 mesh cycles (about 10 s): SIGINT half a second into it ends the
+    run within a second, writes nothing of that point, keeps the parts before it."""
+    from dytem_fast.kernel.pack import Settings
+    from dytem_fast.sweeper import build_grid, run_grid
+
+    path = sweep_file(tmp_path, rpm="[9000.0, 9100.0]", settle=100_000)
+    spec = load_sweep(path)
+    short = Settings(settle_cycles=1, record_cycles=1)
+    run_grid(build_grid(spec.systems, spec.rpm[:1], settings=short), threads=1)  # kernel loaded
+    sent = []
+
+    def progress(done, total):
+        if not sent:
+            sent.append(time.perf_counter())
+            threading.Timer(0.5, lambda: (sent.append(time.perf_counter()),
+                                          os.kill(os.getpid(), signal.SIGINT))).start()
+
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, threads=1, chunk_points=1, progress=progress)
+    stopped = time.perf_counter()
+    assert len(sent) == 2 and stopped - sent[1] < 1.0, (stopped - sent[1], stopped - t0)
+    staging = store.staging_dir(spec.output)
+    assert not list(staging.glob("part-*.parquet")) and not spec.output.exists()
+
+
+# ------------------------------------------------------------------ plausibility
+@pytest.mark.parametrize("override, key", [
+    ("teeth_pinion = 1000000000000000000", "teeth_pinion"),
+    ("tip_relief = 1.0", "tip_relief_pinion"),
+    ("backlash = 0.1", "backlash"),
+    ("bearing_stiffness = 1.0", "bearing_stiffness_pinion"),
+    ("mesh_damping_ratio = 50.0", "mesh_damping_ratio"),
+])
+def test_values_far_outside_any_gear_drive_are_errors(tmp_path, override, key):
+    system = tmp_path / "sys.toml"
+    if "tip_relief" in override:  # a geometry mesh: the Table 1 pair (module 4 mm)
+        kubo = Path(__file__).parents[1].joinpath("sweeps", "kubo_gears.toml").read_text()
+        system.write_text(kubo.replace("[gears]", override + "\n[gears]"))
+    else:
+        system.write_text('preset = "ozguven1991-C"\n' + override + "\n")
+    res = runner.invoke(app, ["modes", str(system)])
+    one_error_line(res, key)
+
+
+def test_an_unusual_value_is_a_warning_line(tmp_path):
+    system = tmp_path / "sys.toml"
+    system.write_text('preset = "ozguven1991-C"\nbacklash = 0.005\n')
+    res = runner.invoke(app, ["modes", str(system)])
+    assert res.exit_code == 0, res.output
+    warn = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]
+    assert len(warn) == 1 and "backlash" in warn[0] and "mm" in warn[0], res.stderr
+
+
+# -------------------------------------------------------------------- provenance
+def test_results_hold_their_provenance(tmp_path):
+    (tmp_path / "sys.toml").write_text('preset = "ozguven1991-C"\nbearing_damping = 150.0\n')
+    path = sweep_file(tmp_path, system="sys.toml")
+    run_sweep(path, threads=1)
+    meta = json.loads(pq.read_schema(tmp_path / "res.parquet").metadata[META_KEY])
+    prov = meta["provenance"]
+    import numba
+    import platform
+
+    assert prov["numba"] == numba.__version__ and prov["numpy"] == np.__version__
+    assert prov["python"] == platform.python_version() and prov["cpu_count"] == os.cpu_count()
+    assert prov["pyarrow"] and prov["cpu"]
+    sysmeta = meta["systems"]["C"]
+    assert sysmeta["text"] == (tmp_path / "sys.toml").read_text()
+    assert sysmeta["w0"] == pytest.approx(load_sweep(path).systems["C"].static_load, rel=1e-15)
+
+
+# ------------------------------------------------------------------------ verify
+def test_dytem_verify(tmp_path):
+    path = sweep_file(tmp_path)
+    run_sweep(path, threads=1, chunk_points=1, layout="dataset")
+    out = tmp_path / "res.parquet"
+    res = runner.invoke(app, ["verify", str(out)])
+    assert res.exit_code == 0 and "ok" in res.output, res.output
+    part = sorted(out.glob("part-*.parquet"))[1]
+    data = bytearray(part.read_bytes())
+    data[len(data) // 3] ^= 0x10
+    part.write_bytes(bytes(data))
+    res = runner.invoke(app, ["verify", str(out)])
+    assert res.exit_code == 1 and part.name in res.output, res.output
+    one_error_line(runner.invoke(app, ["verify", str(tmp_path / "nothing.parquet")]), "not found")
