@@ -28,8 +28,16 @@ from . import __version__
 from .errors import ValidationError
 
 META_KEY = b"dytem_fast"
-#: the metadata keys of the data checksum (see :func:`table_digest`)
-DIGEST_KEY, COLUMN_DIGESTS_KEY = "data_sha256", "column_sha256"
+#: the metadata keys of the data checksum (see :func:`table_digest`) and of the
+#: metadata's own checksum (see :func:`meta_digest`)
+DIGEST_KEY, COLUMN_DIGESTS_KEY, META_DIGEST_KEY = "data_sha256", "column_sha256", "meta_sha256"
+
+
+def meta_digest(meta: dict) -> str:
+    """SHA-256 of the dytem_fast metadata (less this digest), as JSON with sorted keys:
+    units, settings, the sweep text and the run key must not change unseen either."""
+    body = {k: v for k, v in meta.items() if k != META_DIGEST_KEY}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def provenance() -> dict:
@@ -116,12 +124,14 @@ def _metadata(df: pd.DataFrame, sweep_text: str | None, settings: dict | None,
 
 
 def with_metadata(table, meta: dict):
-    """``table`` with ``meta`` (plus the data checksums of the table) as its dytem_fast
-    metadata."""
+    """``table`` with ``meta`` (plus the data checksums of the table and the metadata's
+    own checksum) as its dytem_fast metadata."""
     digest, columns = table_digest(table)
+    body = json.loads(json.dumps({**meta, DIGEST_KEY: digest, COLUMN_DIGESTS_KEY: columns},
+                                 default=str))  # as a reader will parse it
+    body[META_DIGEST_KEY] = meta_digest(body)
     schema_meta = dict(table.schema.metadata or {})
-    schema_meta[META_KEY] = json.dumps({**meta, DIGEST_KEY: digest, COLUMN_DIGESTS_KEY: columns},
-                                       default=str).encode()
+    schema_meta[META_KEY] = json.dumps(body).encode()
     return table.replace_schema_metadata(schema_meta)
 
 

@@ -335,7 +335,7 @@ def _read_checked(path: Path, entry: dict | None = None):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY, META_KEY, table_digest
+    from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY, META_DIGEST_KEY, META_KEY, meta_digest, table_digest
 
     try:
         data = path.read_bytes()
@@ -354,6 +354,8 @@ def _read_checked(path: Path, entry: dict | None = None):
     expected = meta.get(DIGEST_KEY)
     if not isinstance(expected, str):
         raise Damaged("has no data checksum (written by dytem_fast < 0.2?)")
+    if meta.get(META_DIGEST_KEY) != meta_digest(meta):
+        raise Damaged("its dytem_fast metadata differ from their checksum")
     digest, columns = table_digest(table)
     if digest != expected:
         want = meta.get(COLUMN_DIGESTS_KEY) if isinstance(meta.get(COLUMN_DIGESTS_KEY), dict) else {}
@@ -635,7 +637,7 @@ def _plan_from_parts(staging: Path, n: int, chash: str) -> Plan | None:
 def _final_meta(plan: Plan, layout: str, part_meta: dict, part_digests: list) -> dict:
     from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY
 
-    drop = ("chunk", DIGEST_KEY, COLUMN_DIGESTS_KEY)
+    drop = ("chunk", DIGEST_KEY, COLUMN_DIGESTS_KEY, "meta_sha256")
     meta = {k: v for k, v in part_meta.items() if not k.startswith("_") and k not in drop}
     meta.update(content_hash=plan.content_hash, run_key=plan.key, chunks=plan.chunks,
                 chunk_points=plan.chunk_points, points=plan.points, layout=layout,
@@ -891,6 +893,9 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
     staging = staging_dir(out)
     if resume and not staging.exists():
         prior = _output_state(out)
+        if prior and not _meta_intact(prior):  # cannot say which sweep: computed anew
+            notify(f"{out}: its dytem_fast metadata fail their checksum; recomputing it")
+            prior = None
         if prior and prior.get("content_hash") is not None:
             if prior["content_hash"] != chash:
                 raise ValidationError("resume", str(spec.path), f"{out} was written by a different "
@@ -904,6 +909,8 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                                     prior.get("layout", "file"), chash, "none", failures)
             notify(f"{out}: {problems[0]}{f' (and {len(problems) - 1} more)' if len(problems) > 1 else ''}; "
                    "repairing it: what verifies is kept, the rest recomputed")
+            if layout == "auto":  # repaired in the layout it was written in
+                layout = "dataset" if out.is_dir() else "file"
             _unpack(out, staging, prior, n, chash, force)
     if (staging.exists() or staging.is_symlink()) and not _is_ours(staging):
         if not force:  # check_output refused it already; kept for library callers
@@ -921,6 +928,12 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                                   "rerun with --resume to finish it, or delete that folder to start over")
         plan, entries = None, {}
         if resume and raw is not None:
+            if isinstance(raw.get("content_hash"), str) and raw["content_hash"] != chash and \
+                    parts and _plan_from_parts(staging, n, chash) is not None:
+                # the parts (each verified) are this sweep's: the manifest is what changed
+                notify(f"{staging / MANIFEST} is damaged (content_hash differs from its parts'); "
+                       "rebuilt from the parts that verify")
+                raw = {}
             if isinstance(raw.get("content_hash"), str) and raw["content_hash"] != chash:
                 raise ValidationError("resume", str(spec.path), "the sweep changed since the interrupted "
                                       f"run in {staging} (content hash {chash[:12]} != "
@@ -931,7 +944,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                 plan = validate_manifest(raw, n, chash)
                 entries = dict(raw.get("parts", {}))
             except Damaged as exc:
-                if parts:
+                if parts and raw:  # ({} : already reported above)
                     notify(f"{staging / MANIFEST} is damaged ({exc}); rebuilt from the parts that verify")
         if plan is None and resume and parts:
             plan = _plan_from_parts(staging, n, chash)
@@ -1027,6 +1040,12 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                         layout, chash, name, failures)
 
 
+def _meta_intact(meta: dict) -> bool:
+    from .results import META_DIGEST_KEY, meta_digest
+
+    return META_DIGEST_KEY not in meta or meta[META_DIGEST_KEY] == meta_digest(meta)
+
+
 def _systems_provenance(spec) -> dict:
     """Per case: the static mesh load W0 and, for a system file, its path and text."""
     out = {}
@@ -1068,7 +1087,7 @@ def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bo
         return
     from .results import table_digest
 
-    drop = ("part_sha256", "layout", "data_sha256", "column_sha256")
+    drop = ("part_sha256", "layout", "data_sha256", "column_sha256", "meta_sha256")
     base = {k: v for k, v in prior.items() if k not in drop}
     pandas_meta = {k: v for k, v in (table.schema.metadata or {}).items() if k != META_KEY}
     entries = {}

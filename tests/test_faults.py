@@ -137,6 +137,7 @@ def test_damaged_staged_parts_and_manifest(base, tmp_path, seed):
             damage(v, rng)
         results[outcome(base, out, layout="file")] += 1
         shutil.rmtree(folder)
+    print("staged parts and manifest:", results)
     assert results["ok"] >= CASES // 3 * 0.8, results  # most damage is repaired, not refused
 
 
@@ -160,6 +161,7 @@ def test_damaged_finished_file(base, tmp_path, seed):
             same_table(read_results(out), base["clean"])
         results[outcome(base, out, layout="file")] += 1
         shutil.rmtree(folder)
+    print("finished file:", results)
     # a cut file has lost its footer (and with it the proof that it is ours): refused
     assert results["ok"] >= CASES // 3 * 0.5, results
 
@@ -184,6 +186,7 @@ def test_damaged_finished_dataset(base, tmp_path, seed):
         assert store.verify(out) or victim.name == store.MANIFEST  # a JSON flip can be a no-op
         results[outcome(base, out, layout="dataset")] += 1
         shutil.rmtree(folder)
+    print("finished dataset:", results)
     assert results["ok"] >= CASES // 3 * 0.8, results
 
 
@@ -278,8 +281,8 @@ def test_a_dataset_missing_a_part_is_not_complete(base, tmp_path):
     gone = sorted(out.glob("part-*.parquet"))[3]
     gone.unlink()
     assert any(gone.name in p and "missing" in p for p in store.verify(out))
-    s = run_sweep(base["spec"], out, resume=True, threads=1, layout="dataset")
-    assert s.points == 10 and s.computed == 1
+    s = run_sweep(base["spec"], out, resume=True, threads=1)  # the layout it was written in
+    assert s.points == 10 and s.computed == 1 and out.is_dir()
     same_table(read_results(out), base["clean"])
 
 
@@ -321,3 +324,16 @@ def test_verify_of_a_clean_output(base):
     assert store.verify(base["file"]) == [] and store.verify(base["dataset"]) == []
     meta = json.loads(pq.read_schema(base["file"]).metadata[META_KEY])
     assert len(meta["part_sha256"]) == 5 and meta["data_sha256"]
+
+
+def test_a_manifest_whose_content_hash_is_damaged_is_rebuilt(base, tmp_path):
+    """Not "the sweep changed": every part, verified, says it is this sweep's."""
+    out = staged(base, tmp_path)
+    mpath = store.staging_dir(out) / store.MANIFEST
+    m = json.loads(mpath.read_text())
+    m["content_hash"] = m["content_hash"][:-1] + ("0" if m["content_hash"][-1] != "0" else "1")
+    mpath.write_text(json.dumps(m))
+    notes = []
+    s = run_sweep(base["spec"], out, resume=True, threads=1, notify=notes.append)
+    assert (s.computed, s.skipped) == (0, 5) and len(notes) == 1 and "content_hash" in notes[0]
+    same_table(read_results(out), base["clean"])
