@@ -201,9 +201,28 @@ def read_metadata(path: str | Path) -> dict:
     return json.loads(raw) if raw else {}
 
 
-def read_results(path: str | Path) -> pd.DataFrame:
+def _check_data(path: Path) -> None:
+    """Raise if a file's data differ from the checksum in its own metadata (files
+    without one, from before checksums, are read as they are)."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+        meta = json.loads((table.schema.metadata or {}).get(META_KEY, b"{}"))
+    except Exception as exc:
+        raise ValidationError("results", str(path), f"is not a readable Parquet file ({exc})") from None
+    want = meta.get(DIGEST_KEY) if isinstance(meta, dict) else None
+    if want is not None and table_digest(table)[0] != want:
+        raise ValidationError("results", str(path), "its data differ from their checksum (a damaged "
+                              "file; `dytem verify` names the column, `dytem sweep SWEEP --resume` "
+                              "repairs it)")
+
+
+def read_results(path: str | Path, *, verify: bool = True) -> pd.DataFrame:
     """Read a results file (or a dataset folder of parts) into a DataFrame with
-    ``attrs["units"]``, ``attrs["sweep"]`` and ``attrs["settings"]``."""
+    ``attrs["units"]``, ``attrs["sweep"]`` and ``attrs["settings"]``. ``verify``: check
+    each file's data against its checksum first (a damaged file is an error, never a
+    silently wrong value)."""
     import pyarrow.dataset as ds
 
     path = Path(path)
@@ -213,8 +232,12 @@ def read_results(path: str | Path) -> pd.DataFrame:
         files = sorted(str(p) for p in path.glob("*.parquet"))
         if not files:
             raise ValidationError("results", str(path), "folder holds no .parquet part")
+        for f in files if verify else ():
+            _check_data(Path(f))
         df = ds.dataset(files, format="parquet").to_table().to_pandas()
     else:
+        if verify:
+            _check_data(path)
         try:
             df = ds.dataset(str(path), format="parquet").to_table().to_pandas()
         except Exception as exc:

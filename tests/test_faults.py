@@ -337,3 +337,22 @@ def test_a_manifest_whose_content_hash_is_damaged_is_rebuilt(base, tmp_path):
     s = run_sweep(base["spec"], out, resume=True, threads=1, notify=notes.append)
     assert (s.computed, s.skipped) == (0, 5) and len(notes) == 1 and "content_hash" in notes[0]
     same_table(read_results(out), base["clean"])
+
+
+def test_reading_a_damaged_file_is_an_error_not_a_wrong_value(base, tmp_path):
+    """`dytem peaks` / `plot` / read_results check the data checksum first."""
+    from typer.testing import CliRunner
+
+    from dytem_fast.cli import app
+
+    out = tmp_path / "out.parquet"
+    table = pq.read_table(base["file"])
+    df = table.to_pandas()
+    df.loc[3, "df_pinion"] *= 1.01
+    write_atomic(to_table(df).replace_schema_metadata(table.schema.metadata), out)
+    with pytest.raises(ValidationError, match="checksum"):
+        read_results(out)
+    assert read_results(out, verify=False).loc[3, "df_pinion"] == df.loc[3, "df_pinion"]
+    res = CliRunner().invoke(app, ["peaks", str(out)])
+    assert res.exit_code == 2 and res.stderr.startswith("error: results") and "Traceback" not in res.output
+    assert len(res.stderr.splitlines()) == 1
