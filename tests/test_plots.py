@@ -345,3 +345,19 @@ def _preset(name):
     from dytem_fast.presets import ozguven1991
 
     return ozguven1991(name)
+
+
+def test_boolean_column_with_nulls_writes_and_verifies(tmp_path):
+    """A continuation table's ``stable`` is NA where no orbit was found; the data checksum
+    must handle a boolean column with nulls (it raised ArrowInvalid before), so that
+    `dytem sweep sweeps/jump_hysteresis.toml` writes its file and `dytem plot` reads it."""
+    import pandas as pd
+
+    from dytem_fast.results import write_results
+
+    df = pd.DataFrame({"rpm": [1.0, 2.0, 3.0], "stable": pd.array([True, None, False], dtype="boolean")})
+    df.attrs["units"] = {"rpm": "rev/min", "stable": "-"}
+    path = write_results(df, tmp_path / "b.parquet")
+    back = read_results(path)  # verifies the checksums
+    assert back["stable"].isna().tolist() == [False, True, False]
+    assert back["stable"].fillna(False).tolist() == [True, False, False]
