@@ -376,8 +376,8 @@ def test_cli_exits_2_with_the_message(tmp_path, case):
 @settings(max_examples=25, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(nums=st.lists(st.integers(min_value=1, max_value=10**6), min_size=1, max_size=4))
-def test_huge_grids_are_refused_or_need_confirmation(tmp_path, nums):
-    from dytem_fast import store
+def test_huge_grids_are_refused_or_need_confirmation(tmp_path, monkeypatch, nums):
+    from dytem_fast import store, sweeper
 
     keys = ["bearing_stiffness", "shaft_stiffness", "backlash", "bearing_damping"]
     scale = {"bearing_stiffness": 1e8, "backlash": 1e-5}  # values of a gear drive (plausibility.py)
@@ -385,7 +385,15 @@ def test_huge_grids_are_refused_or_need_confirmation(tmp_path, nums):
                 "stop": 2.0 * scale.get(k, 1.0), "num": n} for k, n in zip(keys, nums)}
     path = write(tmp_path, "w.toml", sweep_doc(vary=vary))
     n = 2 * math.prod(nums)
-    t0 = time.perf_counter()
+    built = []  # sizes of the grids built: the refusal must not build the full grid
+    real_build = sweeper.build_grid
+
+    def recording_build(*args, **kwargs):
+        grid = real_build(*args, **kwargs)
+        built.append(grid.size)
+        return grid
+
+    monkeypatch.setattr(sweeper, "build_grid", recording_build)
     if n > store.MAX_POINTS:
         raises_naming(lambda: load_sweep(path), "grid")
     elif n > MAX_POINTS_WITHOUT_CONFIRMATION:
@@ -395,7 +403,8 @@ def test_huge_grids_are_refused_or_need_confirmation(tmp_path, nums):
         assert not (tmp_path / "never.parquet").exists()
     else:
         assert load_sweep(path).n_points == n
-    assert time.perf_counter() - t0 < 20  # refused quickly, not after building the grid
+    # refused quickly: only the estimate's reduced sample grid was built, never the full one
+    assert all(size <= 1000 for size in built), built
 
 
 def test_cli_huge_grid_asks_for_yes_with_points_and_time(tmp_path):
@@ -436,5 +445,5 @@ def test_extreme_valid_input_runs_to_a_status(changes, rpm):
     system = preset("ozguven1991-C").replace(**changes)
     t0 = time.perf_counter()
     df = sweep(system, [rpm], settle_cycles=2, record_cycles=1, max_steps=20_000, threads=1)
-    assert time.perf_counter() - t0 < 30
+    assert time.perf_counter() - t0 < 120  # a hang, not a slow machine: the first example compiles
     assert len(df) == 1 and df["status"].iloc[0] in ("ok", "max_steps", "step_underflow", "non_finite")
