@@ -305,12 +305,21 @@ def runs(quick: bool, ns: dict) -> tuple[list[dict], list[dict], dict]:
     return per_eval, switch_rows, summary
 
 
-def what_if_error_model(cases) -> list[dict]:
-    """What the kernel's ``error_model="numpy"`` buys, measured: the kernel module's current
-    source compiled with Numba's default ``error_model="python"`` instead (every float
-    division gets a ZeroDivisionError path, so the helpers keep exception call paths and
-    are not inlined). Loaded from a temporary copy; the package is untouched. Same inputs,
-    results compared bit for bit."""
+#: What-if builds of the kernel module: label -> (regex on its source, replacement).
+WHAT_IF = {
+    # every float division gets a ZeroDivisionError path, so the helpers keep exception
+    # call paths and are not inlined
+    "error_model=python": (r'^(JIT_ALLOC = dict\([^)]*)error_model="numpy"',
+                           r'\1error_model="python"'),
+    # Numba's reference-counted runtime in every function, not only the allocating drivers
+    "NRT everywhere": (r'^JIT = dict\(JIT_ALLOC, _nrt=False\)$', 'JIT = dict(JIT_ALLOC)'),
+}
+
+
+def what_if(cases, label: str) -> list[dict]:
+    """What one of the kernel's compile choices buys, measured: the kernel module's current
+    source with the edit :data:`WHAT_IF` [label], loaded from a temporary copy (the
+    package is untouched). Same inputs, results compared bit for bit."""
     import importlib
     import re
     import shutil
@@ -320,10 +329,10 @@ def what_if_error_model(cases) -> list[dict]:
 
     src_dir = Path(K.__file__).parent
     text = (src_dir / "dopri5.py").read_text()
-    new, n = re.subn(r'^(JIT = dict\([^)]*)error_model="numpy"', r'\1error_model="python"', text,
-                     count=1, flags=re.M)
+    pattern, repl = WHAT_IF[label]
+    new, n = re.subn(pattern, repl, text, count=1, flags=re.M)
     if n != 1:
-        return [{"case": "n/a: JIT options line with error_model='numpy' not found"}]
+        return [{"case": f"n/a: the JIT options line for {label!r} not found"}]
     new = new.replace("cache=True", "cache=False")
     rows = []
     with tempfile.TemporaryDirectory(prefix="dytem-whatif-") as tmp:
@@ -349,7 +358,7 @@ def what_if_error_model(cases) -> list[dict]:
                     K.run_point = orig
                 same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
                 rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,
-                             "error_model=python ms": t1 * 1e3, "numpy speed-up": t1 / t0,
+                             f"{label} ms": t1 * 1e3, "speed-up of the kernel's choice": t1 / t0,
                              "ns / eval now": t0 / m0["rhs_evals"] * 1e9,
                              "ns / eval what-if": t1 / m1["rhs_evals"] * 1e9,
                              "bitwise same results": same})
@@ -375,10 +384,16 @@ def main(quick: bool = False) -> C.Report:
     rep.table("Discontinuity handling: breakpoints (stop at the table's jumps) and switch location "
               "(errors against the same run at rtol 1e-10, atol 1e-15)", switch_rows)
     if not quick:
-        wi = what_if_error_model([("A", 8000), ("C", 8000), ("C", 16000)])
+        cases = [("A", 8000), ("C", 8000), ("C", 16000)]
+        wi = what_if(cases, "error_model=python")
         rep.table("What error_model='numpy' buys (measured): the kernel compiled with Numba's "
                   "default error_model='python' instead (100 settle + 20 record cycles)", wi)
         rep.data["what_if_error_model_python"] = wi
+        wn = what_if(cases, "NRT everywhere")
+        rep.table("What compiling the non-allocating kernel functions without Numba's "
+                  "reference-counted runtime buys (measured): the kernel with NRT in every "
+                  "function instead (100 settle + 20 record cycles)", wn)
+        rep.data["what_if_nrt_everywhere"] = wn
     rhs_ns = ns["kernel rhs (switch evaluated)"]
     rep.target("kernel rhs alone (jitted loop)", rhs_ns, RHS_TARGET_NS, higher=False, unit=" ns")
     worst = max(s["ns_per_eval"])

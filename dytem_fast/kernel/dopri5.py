@@ -41,7 +41,15 @@ from .tableau import A, C, E, P
 # fastmath off: it drops NaN checks. error_model="numpy": a division by zero gives inf/nan
 # (caught as status NON_FINITE) instead of raising, as a kernel must, and lets LLVM inline
 # the small helpers (measured 2.1-2.3x faster whole runs, bit-identical results).
-JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+# The drivers that allocate (run_point, run_block) use JIT_ALLOC, Numba's reference-counted
+# runtime (NRT). Every other kernel function only reads and writes arrays it is given, so
+# it is compiled without NRT (Numba's internal flag ``_nrt``): no atomic reference-count
+# increments and decrements around array arguments, views and calls, about 40 a step
+# before (issue 14). Measured 10-25 % faster whole runs, bit-identical results
+# (benchmarks/bench_native.py). A function compiled so cannot allocate: Numba refuses to
+# compile np.empty & co. there, so the rule is checked at compile time.
+JIT_ALLOC = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+JIT = dict(JIT_ALLOC, _nrt=False)
 
 # ---------------------------------------------------------------------- status codes
 OK = 0
@@ -183,38 +191,51 @@ def branch(reg, wd, wb):
     return 0.0
 
 
-@njit(**JIT)
-def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
-    """dy = f(t, y) for MODEL.md eq. 1-6 (DYTEM) or section 10 (DYTE).
+@njit(inline="always", **JIT)
+def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """(w, dy0 .. dy11): the mesh force and f(t, y) for MODEL.md eq. 1-6 (DYTEM) or
+    section 10 (DYTE), as values.
 
-    ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location)."""
+    ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location).
+    The two models differ only by value selects, not by a branch with array stores: a
+    branch that stores made Numba keep reference-count operations on the output array
+    and kept this function from inlining into the stepper (issue 14: 16-19 % of a run)."""
     wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
     reg = regime_of(wd, wb) if lock == 0 else lock
     w = branch(reg, wd, wb)
-    if p[P_MODEL] == MODEL_DYTE:
-        dy[0] = 0.0
-        dy[1] = 0.0
-        dy[2] = y[3]
-        dy[3] = (p[P_TD] - w * p[P_R1]) * p[P_J1]
-        dy[4] = y[5]
-        dy[5] = (w * p[P_R2] - p[P_TL]) * p[P_J2]
-        for i in range(6, 12):
-            dy[i] = 0.0
-        return w
+    dyte = p[P_MODEL] == MODEL_DYTE
     tw1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
     tw2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
-    dy[0] = y[1]
-    dy[1] = (p[P_TD] - tw1) * p[P_JD]
-    dy[2] = y[3]
-    dy[3] = (tw1 - w * p[P_R1]) * p[P_J1]
-    dy[4] = y[5]
-    dy[5] = (w * p[P_R2] - tw2) * p[P_J2]
-    dy[6] = y[7]
-    dy[7] = (tw2 - p[P_TL]) * p[P_JL]
-    dy[8] = y[9]
-    dy[9] = (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
-    dy[10] = y[11]
-    dy[11] = (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
+    # DYTE: rigid shafts and bearings, the torques act on the pair directly
+    q1 = p[P_TD] if dyte else tw1
+    q2 = p[P_TL] if dyte else tw2
+    d0 = 0.0 if dyte else y[1]
+    d1 = 0.0 if dyte else (p[P_TD] - tw1) * p[P_JD]
+    d3 = (q1 - w * p[P_R1]) * p[P_J1]
+    d5 = (w * p[P_R2] - q2) * p[P_J2]
+    d6 = 0.0 if dyte else y[7]
+    d7 = 0.0 if dyte else (tw2 - p[P_TL]) * p[P_JL]
+    d8 = 0.0 if dyte else y[9]
+    d9 = 0.0 if dyte else (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
+    d10 = 0.0 if dyte else y[11]
+    d11 = 0.0 if dyte else (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
+    return w, d0, d1, y[3], d3, y[5], d5, d6, d7, d8, d9, d10, d11
+
+
+@njit(inline="always", **JIT)
+def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """dy = f(t, y) (:func:`rates`); returns the mesh force."""
+    (w, dy[0], dy[1], dy[2], dy[3], dy[4], dy[5], dy[6], dy[7], dy[8], dy[9], dy[10],
+     dy[11]) = rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    return w
+
+
+@njit(inline="always", **JIT)
+def rhs_stage(t, y, K, s, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """K[s] = f(t, y) (:func:`rates`), by index: a row view K[s] passed to :func:`rhs`
+    costs an atomic reference-count increment and decrement per call."""
+    (w, K[s, 0], K[s, 1], K[s, 2], K[s, 3], K[s, 4], K[s, 5], K[s, 6], K[s, 7], K[s, 8],
+     K[s, 9], K[s, 10], K[s, 11]) = rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     return w
 
 
@@ -228,24 +249,24 @@ def dp_step(t, y, h, K, ynew, ytmp, p, km, xs, period, interp, phi_lo, phi_hi, l
     n = 12  # a compile-time constant: the stage loops unroll and vectorise
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
-    rhs(t + C2 * h, ytmp, K[1], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C2 * h, ytmp, K, 1, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A31 * K[0, i] + A32 * K[1, i])
-    rhs(t + C3 * h, ytmp, K[2], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C3 * h, ytmp, K, 2, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A41 * K[0, i] + A42 * K[1, i] + A43 * K[2, i])
-    rhs(t + C4 * h, ytmp, K[3], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C4 * h, ytmp, K, 3, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A51 * K[0, i] + A52 * K[1, i] + A53 * K[2, i] + A54 * K[3, i])
-    rhs(t + C5 * h, ytmp, K[4], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C5 * h, ytmp, K, 4, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A61 * K[0, i] + A62 * K[1, i] + A63 * K[2, i] + A64 * K[3, i]
                               + A65 * K[4, i])
-    rhs(t + h, ytmp, K[5], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + h, ytmp, K, 5, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ynew[i] = y[i] + h * (A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i]
                               + A76 * K[5, i])
-    rhs(t + h, ynew, K[6], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + h, ynew, K, 6, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     acc = 0.0
     for i in range(n):
         err = h * (E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
@@ -580,7 +601,7 @@ PROBE_SKIP = 0.25
 
 
 # ================================================================== the driver
-@njit(**JIT)
+@njit(**JIT_ALLOC)
 def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
               locate, use_bp, red, hist):
@@ -642,7 +663,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     t = 0.0
     wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
     lock = regime_of(wd, wb) if (locate == 1 and fixed == 0) else 0
-    rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t, y, K, 0, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     nfev = 1
     prev_reg = record(0, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps, ext,
                       n_pre0, n_rec0, track0, red, hist, 0)
@@ -756,7 +777,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                     # the start already lies outside the frozen regime: re-freeze, retry
                     lock = regime_of(wd0, wb0)
                     g_start = -1.0
-                    rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+                    rhs_stage(t, y, K, 0, p, km, xs, period, interp, phi_lo, phi_hi, lock)
                     nfev += 1
                     rejected += 1
                     continue
@@ -852,7 +873,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                     restart = True
                 g_start = exit_margin(lock, wd1, wb1)
         if restart:
-            rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+            rhs_stage(t, y, K, 0, p, km, xs, period, interp, phi_lo, phi_hi, lock)
             nfev += 1
         else:
             for i in range(n):
@@ -888,7 +909,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
 
 
 # ============================================================ sweep drivers
-@njit(**JIT)
+@njit(**JIT_ALLOC)
 def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
               periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
