@@ -349,20 +349,26 @@ def dynamic_factor(c, mesh, phi, w, ppc) -> float:
 
 # ===================================================================== the benchmark
 def kernel_run(system, rpm, settle, record, rtol, atol, locate=True, repeat=3):
-    """simulate() end to end (best of ``repeat``) and the kernel call inside it."""
-    best_wall = best_kernel = math.inf
+    """simulate() end to end with its history kept (best of ``repeat``), the same with
+    the history's pandas table built (``Response.history`` is built on first access), and
+    the kernel call inside it."""
+    best_wall = best_table = best_kernel = math.inf
     for _ in range(max(1, repeat)):
         with C.KernelTimer() as kt:
             t0 = time.perf_counter()
             r = simulate(system, rpm, settle_cycles=settle, record_cycles=record, rtol=rtol,
                          atol=atol, locate_switches=locate, history=True)
             wall = time.perf_counter() - t0
+            r.history
+            table = time.perf_counter() - t0
         best_wall = min(best_wall, wall)
+        best_table = min(best_table, table)
         best_kernel = min(best_kernel, kt.seconds)
     m = r.metrics
-    return dict(wall=best_wall, kernel=best_kernel, steps=m["steps"], rejected=m["rejected_steps"],
-                nfev=m["rhs_evals"], max_w=m["max_mesh_force"], df_force=m["df_force"], ok=r.ok,
-                w=r.history["mesh_force"].to_numpy(), events=m["located_switches"])
+    return dict(wall=best_wall, wall_table=best_table, kernel=best_kernel, steps=m["steps"],
+                rejected=m["rejected_steps"], nfev=m["rhs_evals"], max_w=m["max_mesh_force"],
+                df_force=m["df_force"], ok=r.ok, w=r.history_column("mesh_force"),
+                events=m["located_switches"])
 
 
 def main(quick: bool = False) -> C.Report:
@@ -391,7 +397,7 @@ def main(quick: bool = False) -> C.Report:
     rep.data.update(kernel_first_call_s=kernel_first, user_numba_rhs_first_call_s=numba_first)
 
     rows, acc_rows, xcheck_rows = [], [], []
-    sp_py, sp_nb, sp_e2e, acc_ok = [], [], [], []
+    sp_py, sp_nb, sp_e2e, sp_table, acc_ok = [], [], [], [], []
     for name, rpm in cases:
         system = ozguven1991(name)
         w0 = system.static_load
@@ -429,6 +435,7 @@ def main(quick: bool = False) -> C.Report:
         sp_py.append(py / kt)
         sp_nb.append(nb / kt)
         sp_e2e.append(py / ker["wall"])
+        sp_table.append(py / ker["wall_table"])
 
         def err(r):
             return max(abs(r["max_w"] - ref["max_w"]) / w0, abs(r["df_force"] - ref["df_force"]))
@@ -438,6 +445,7 @@ def main(quick: bool = False) -> C.Report:
         acc_ok.append(ok)
         row = {"system": name, "rpm": rpm, "vs RK45 python": py / kt,
                "vs RK45 numba": nb / kt, "vs RK45 python, simulate() e2e": py / ker["wall"],
+               "... and history table built": py / ker["wall_table"],
                "vs RK45 numba, simulate() e2e": nb / ker["wall"]}
         if "scipy DOP853 numba" in runs:
             row["vs DOP853 python"] = runs["scipy DOP853 python"]["wall"] / kt
@@ -478,7 +486,7 @@ def main(quick: bool = False) -> C.Report:
              "attempt; DOP853: 12 per attempt + 3 per dense-output build) and the counted accepted "
              "steps.")
     gm = {k: math.exp(np.mean(np.log(v))) for k, v in
-          (("python", sp_py), ("numba", sp_nb), ("python_e2e", sp_e2e))}
+          (("python", sp_py), ("numba", sp_nb), ("python_e2e", sp_e2e), ("table", sp_table))}
     rep.data.update(geomean_speedup=gm)
     rep.target("speed-up vs scipy RK45 plain Python (kernel, min over points)", min(sp_py), 200.0,
                unit="x", gross=20.0, detail=f"geometric mean {gm['python']:.0f}x")
@@ -486,7 +494,10 @@ def main(quick: bool = False) -> C.Report:
                unit="x", gross=10.0, detail=f"geometric mean {gm['numba']:.0f}x")
     rep.target("speed-up vs scipy RK45 plain Python (simulate() end to end, min)", min(sp_e2e),
                200.0, unit="x", detail=f"geometric mean {gm['python_e2e']:.0f}x; includes "
-               "simulate()'s fixed Python cost (set-up, history DataFrame)")
+               "simulate()'s fixed Python cost (set-up, history kept)")
+    rep.target("speed-up vs scipy RK45 plain Python (simulate() with its history, geometric "
+               "mean)", gm["python_e2e"], 250.0, unit="x",
+               detail=f"{gm['table']:.0f}x with the history's pandas table built as well")
     rep.target("points where kernel accuracy is equal or better than scipy RK45", float(sum(acc_ok)),
                float(len(acc_ok)), detail=f"kernel err <= scipy err, or kernel err <= 10 rtol; "
                                           f"of {len(acc_ok)} points")

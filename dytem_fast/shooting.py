@@ -595,7 +595,7 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     ``floquet_max``, ``stable`` and ``orbit_cycles``, and whose ``orbit`` holds the
     periodic orbit (state, multipliers, monodromy) when one was found."""
     from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
-    from .simulation import Response, history_frame, point_metrics
+    from .simulation import Response, point_metrics
 
     opts = ShootingOptions.from_any(options)
     rpm = check_rpm(rpm)
@@ -611,11 +611,11 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     ran = out.converged or out.marched  # else no recording run: the status is a placeholder
     metrics["message"] = "; ".join(x for x in (out.message, STATUS_MESSAGES[out.status] if ran
                                                else "") if x)
-    frame = None
+    kept = None
     if history:
         n_rec = settings.record_cycles * settings.points_per_cycle
         rows = int(min(n_rec, out.red[K.R_N])) if np.isfinite(out.red[K.R_N]) else 0
-        frame = history_frame(out.history, rows)
-    resp = Response(system, rpm, settings, metrics, frame)
+        kept = out.history[:rows]  # Response.history builds the table on first access
+    resp = Response(system, rpm, settings, metrics, kept)
     resp.orbit = out.orbit
     return resp

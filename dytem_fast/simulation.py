@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,16 +41,38 @@ class Response:
     (units in :data:`HISTORY_UNITS`), or None when not kept. ``tooth_force`` and the root
     stresses of the history belong to one tracked tooth pair: the pair that enters
     contact at the start of the recording window (zero outside its engagement).
+
+    The history is kept as the kernel wrote it, ``history_array`` (rows x 16, the columns
+    of :data:`HISTORY_UNITS` in that order), and the pandas table ``history`` is built
+    from it on first access (a DataFrame costs about 1-2 ms, more than the kernel at many
+    points); :meth:`history_column` reads one column as a numpy view without pandas.
     """
 
     system: GearSystem
     rpm: float
     settings: Settings
     metrics: dict
-    history: pd.DataFrame | None = None
+    history_array: np.ndarray | None = None
     units: dict = field(default_factory=lambda: dict(METRIC_UNITS))
     #: start="shooting": the periodic orbit (dytem_fast.shooting.Orbit) or None
     orbit: object | None = None
+
+    @functools.cached_property
+    def history(self) -> pd.DataFrame | None:
+        """The history table (built once, on first access), or None when not kept."""
+        if self.history_array is None:
+            return None
+        return history_frame(self.history_array, self.history_array.shape[0])
+
+    def history_column(self, name: str) -> np.ndarray:
+        """One history column (a name of :data:`HISTORY_UNITS`) as a read-only numpy view."""
+        if self.history_array is None:
+            raise ValueError("no history was kept (simulate(..., history=False))")
+        if name not in _HIST_INDEX:
+            raise KeyError(f"{name!r}: not a history column; known: {', '.join(_HIST_INDEX)}")
+        col = self.history_array[:, _HIST_INDEX[name]]
+        col.flags.writeable = False
+        return col
 
     @property
     def ok(self) -> bool:
@@ -121,10 +144,8 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
-    frame = None
-    if history:
-        frame = history_frame(hist, int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N]))
-    return Response(system, rpm, settings, metrics, frame)
+    rows = int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N])
+    return Response(system, rpm, settings, metrics, hist[:rows] if history else None)
 
 
 def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, status: int) -> dict:
@@ -137,8 +158,10 @@ def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, statu
 
 
 def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
-    """The first ``rows`` rows of a kernel history array as ``Response.history``."""
-    frame = pd.DataFrame({name: hist[:rows, idx] for name, idx in _HIST_INDEX.items()})
-    frame["regime"] = frame["regime"].astype(np.int8)
+    """The first ``rows`` rows of a kernel history array as ``Response.history`` (its own
+    copy of the data)."""
+    cols = {name: hist[:rows, idx].copy() for name, idx in _HIST_INDEX.items()}
+    cols["regime"] = cols["regime"].astype(np.int8)
+    frame = pd.DataFrame(cols, copy=False)
     frame.attrs["units"] = dict(HISTORY_UNITS)
     return frame
