@@ -115,9 +115,9 @@ class KernelPoint:
     """The same point for the kernel: ``dopri5.run_point`` with simulate()'s arrays."""
 
     def __init__(self, system, rpm, settle, record, ppc=50, *, breakpoints=True,
-                 locate=True):
+                 locate=True, model="dytem"):
         st = Settings(settle_cycles=settle, record_cycles=record, points_per_cycle=ppc,
-                      breakpoints=breakpoints, locate_switches=locate)
+                      breakpoints=breakpoints, locate_switches=locate, model=model)
         self.p = params_vector(system, rpm, st)
         self.y0 = initial_state(system, st)
         self.tab = table_arrays(system.mesh)
@@ -136,7 +136,8 @@ class KernelPoint:
                              self.red, self.hist)
         r = self.red
         return dict(status=status, nfev=int(r[K.R_NFEV]), steps=int(r[K.R_STEPS]),
-                    rejected=int(r[K.R_REJECTED]), max_w=r[K.R_MAX_W], min_w=r[K.R_MIN_W])
+                    rejected=int(r[K.R_REJECTED]), max_w=r[K.R_MAX_W], min_w=r[K.R_MIN_W],
+                    red=r.copy())
 
 
 def interleaved(fns: dict, repeat: int, min_time: float) -> dict:

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 
 from .kernel import dopri5 as K
-from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings, check_rpm,
+from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings,
+                          check_quasi_static, check_rpm,
                           dyte_nan, initial_state, metrics_from_reductions, params_vector,
                           static_maxima, table_arrays)
 from .system import GearSystem
@@ -96,7 +97,13 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
 
     method: ``"ste"`` (time-varying k_m and c_m, MODEL.md eq. 14) or ``"approximate"``
       (constant k = 1/mean(1/k_m), eq. 22-24).
-    model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10).
+    model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10), or
+      ``"dytem-qs"``: DYTEM with quasi-static bearings (their deflection W/k in series with
+      the mesh, no bearing inertia or damping: :func:`dytem_fast.kernel.dopri5.mesh_force`),
+      for bearings far stiffer than the excitation (natural frequencies >= 20x the mesh
+      frequency, else a ValidationError): it removes the step-size limit of the stiff
+      bearing modes (systems A, B: about 10x faster, dynamic factors within 0.1 %,
+      ``benchmarks/bench_stiff.py``); bearing forces are then W itself.
     start: ``"steady"`` (static deflections, zero velocities), ``"transient"`` (all zero,
       torques applied as steps at t = 0) or ``"shooting"`` (the periodic steady state by
       Newton's method on the period map, its Floquet multipliers, and a time-marching
@@ -129,6 +136,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
 
         return simulate_shooting(system, rpm, settings, history=history, options=shooting)
     rpm = check_rpm(rpm)
+    check_quasi_static(system, rpm, settings)
     p = params_vector(system, rpm, settings)
     y0 = initial_state(system, settings)
     km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)

@@ -27,7 +27,7 @@ from .errors import ValidationError
 from .modes import natural_frequencies
 from .kernel import dopri5 as K
 from .kernel.pack import (METRIC_UNITS, MODELS, METHODS, STATUS_MESSAGES, STATUS_NAMES,
-                          Settings, check_rpm, dyte_nan, initial_state,
+                          Settings, check_quasi_static, check_rpm, dyte_nan, initial_state,
                           metrics_from_reductions, params_vector, static_maxima, table_arrays)
 from .system import OVERRIDES, GearSystem, field_unit
 
@@ -212,6 +212,7 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
                 vomega.append(math.sqrt(sys_.mesh.mean_stiffness / sys_.mesh_mass))
             else:
                 vomega.append(float(natural_frequencies(sys_)[-1]))
+            check_quasi_static(sys_, float(rpm_arr.max()), run_set)
             vparams.append(params_vector(sys_, float(rpm_arr[0]), run_set))
             vy0s.append(initial_state(sys_, run_set))
             vtable.append(table_index[id(mesh)])

@@ -66,13 +66,14 @@ P_CM_CONST = 21  # constant c_m (N s/m) when >= 0
 P_KBAR, P_CBAR = 22, 23  # approximate method: constant stiffness and damping
 P_FMESH = 24  # mesh frequency (Hz): phi = f t
 P_METHOD = 25  # 0 STE method, 1 approximate method
-P_MODEL = 26  # 0 DYTEM (6 DOF), 1 DYTE (gear pair only)
+P_MODEL = 26  # 0 DYTEM (6 DOF), 1 DYTE (gear pair only), 2 DYTEM, quasi-static bearings
 #: reciprocals 1/ID, 1/I1, 1/I2, 1/IL, 1/m1, 1/m2 (the rhs multiplies: no divisions)
 P_JD, P_J1, P_J2, P_JL, P_N1, P_N2 = 27, 28, 29, 30, 31, 32
-N_PARAMS = 33
+P_QB = 33  # quasi-static bearings: the bearings' compliance in series, 1/k1 + 1/k2 (m/N)
+N_PARAMS = 34
 
 METHOD_STE, METHOD_APPROX = 0, 1
-MODEL_DYTEM, MODEL_DYTE = 0, 1
+MODEL_DYTEM, MODEL_DYTE, MODEL_QSB = 0, 1, 2
 
 # --------------------------------------------------------------- reductions layout
 R_MAX_W, R_MIN_W, R_SUM_W = 0, 1, 2
@@ -151,7 +152,16 @@ def engagement(xi, tab, eps):
 # ============================================================ right-hand side
 @njit(**JIT)
 def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
-    """(W_drive, W_back, k, x_s) at (t, y): MODEL.md section 3, before the switch."""
+    """(W_drive, W_back, k, x_s) at (t, y): MODEL.md section 3, before the switch.
+
+    Quasi-static bearings (model MODEL_QSB): the bearing states stay at zero and the
+    bearings deflect statically under the mesh force, y1 = W / k1, y2 = -W / k2 (eq. 5-6
+    without inertia and damping), so delta = delta_r - W q (q = 1/k1 + 1/k2, delta_r
+    the rigid-bearing deflection R1 th1 - R2 th2) and, neglecting the bearings' rate in
+    the mesh damping term (c W' q), W = W0 + k (delta_r - W q - x_s) + c delta_r' solves
+    to W = (W0 + k (delta_r - x_s) + c delta_r') / (1 + k q): the mesh spring in series
+    with the bearings. The division by 1 + k q > 0 keeps the sign of both branches, so
+    the switch, the event functions and the free-flight enclosure are unchanged."""
     phi = p[P_FMESH] * t
     if phi < phi_lo:
         phi = phi_lo
@@ -168,7 +178,12 @@ def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
     delta = p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
     ddelta = p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
     wd = p[P_W0] + k * (delta - x) + c * ddelta
-    return wd, wd + k * p[P_B], k, x
+    wb = wd + k * p[P_B]
+    if p[P_MODEL] == MODEL_QSB:
+        g = 1.0 + k * p[P_QB]
+        wd = wd / g
+        wb = wb / g
+    return wd, wb, k, x
 
 
 @njit(**JIT)
@@ -194,7 +209,8 @@ def branch(reg, wd, wb):
 @njit(inline="always", **JIT)
 def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
     """(w, dy0 .. dy11): the mesh force and f(t, y) for MODEL.md eq. 1-6 (DYTEM) or
-    section 10 (DYTE), as values.
+    section 10 (DYTE), as values; with quasi-static bearings (MODEL_QSB) eq. 1-4, the
+    bearing states held at zero (their deflection is in :func:`mesh_force`).
 
     ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location).
     The two models differ only by value selects, not by a branch with array stores: a
@@ -204,6 +220,8 @@ def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
     reg = regime_of(wd, wb) if lock == 0 else lock
     w = branch(reg, wd, wb)
     dyte = p[P_MODEL] == MODEL_DYTE
+    # DYTE and quasi-static bearings: the bearing states do not move
+    still = dyte or p[P_MODEL] == MODEL_QSB
     tw1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
     tw2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
     # DYTE: rigid shafts and bearings, the torques act on the pair directly
@@ -215,10 +233,10 @@ def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
     d5 = (w * p[P_R2] - q2) * p[P_J2]
     d6 = 0.0 if dyte else y[7]
     d7 = 0.0 if dyte else (tw2 - p[P_TL]) * p[P_JL]
-    d8 = 0.0 if dyte else y[9]
-    d9 = 0.0 if dyte else (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
-    d10 = 0.0 if dyte else y[11]
-    d11 = 0.0 if dyte else (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
+    d8 = 0.0 if still else y[9]
+    d9 = 0.0 if still else (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
+    d10 = 0.0 if still else y[11]
+    d11 = 0.0 if still else (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
     return w, d0, d1, y[3], d3, y[5], d5, d6, d7, d8, d9, d10, d11
 
 
@@ -374,15 +392,24 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
             red[R_PRE_N] += 1.0
         return reg
     dyte = p[P_MODEL] == MODEL_DYTE
+    qsb = p[P_MODEL] == MODEL_QSB
     dte = p[P_R1] * y[2] - p[P_R2] * y[4]
+    y1 = y[8]
+    y2 = y[10]
     if dyte:
         fb1 = w
         fb2 = -w
         tq1 = math.nan
         tq2 = math.nan
     else:
-        fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
-        fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
+        if qsb:  # the static bearing deflections under W (mesh_force)
+            y1 = w / p[P_K1]
+            y2 = -w / p[P_K2]
+            fb1 = w
+            fb2 = -w
+        else:
+            fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
+            fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
         tq1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
         tq2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
     phi = p[P_FMESH] * t
@@ -426,8 +453,8 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
         hist[r, H_S1] = w * st * engagement(xi_t, s1, eps)
         hist[r, H_S2] = w * st * engagement(xi_t, s2, eps)
         hist[r, H_DTE] = dte
-        hist[r, H_Y1] = y[8]
-        hist[r, H_Y2] = y[10]
+        hist[r, H_Y1] = y1
+        hist[r, H_Y2] = y2
         hist[r, H_FB1] = fb1
         hist[r, H_FB2] = fb2
         hist[r, H_T1] = tq1
@@ -625,7 +652,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     ext = np.empty((6, ppc))
     engagement_extremes(share, s1, s2, eps, ppc, ext)
     reset_reductions(red)
-    n_active = 4 if p[P_MODEL] == MODEL_DYTE else 12
+    # states in the error norm: those that move (the others stay exactly at y0)
+    n_active = 4 if p[P_MODEL] == MODEL_DYTE else (8 if p[P_MODEL] == MODEL_QSB else 12)
     fm = p[P_FMESH]
     spacing = 1.0 / (ppc * fm)  # s between output points
     n_out = (n_settle + n_record) * ppc

@@ -20,7 +20,12 @@ from ..system import GearSystem
 from . import dopri5 as K
 
 METHODS = {"ste": K.METHOD_STE, "approximate": K.METHOD_APPROX}
-MODELS = {"dytem": K.MODEL_DYTEM, "dyte": K.MODEL_DYTE}
+MODELS = {"dytem": K.MODEL_DYTEM, "dyte": K.MODEL_DYTE, "dytem-qs": K.MODEL_QSB}
+#: model "dytem-qs" (quasi-static bearings, dopri5.mesh_force) is accepted where both bearing
+#: natural frequencies sqrt(k/m) are at least this multiple of the mesh frequency (rad/s):
+#: their dynamic amplification of a mesh harmonic n is 1 / (1 - (n w_m / w_b)^2), and
+#: the bearing deflection enters the mesh force only as q k_m / (1 + q k_m)
+QS_BEARING_RATIO = 20.0
 STARTS = ("steady", "transient", "shooting")  # shooting: dytem_fast/shooting.py
 SOLVERS = ("adaptive", "fixed")
 
@@ -135,6 +140,9 @@ class Settings:
         for key in ("locate_switches", "breakpoints"):
             if not isinstance(getattr(self, key), (bool, np.bool_)):
                 raise ValidationError(key, getattr(self, key), "must be true or false")
+        if self.model == "dytem-qs" and self.start == "shooting":
+            raise ValidationError("model", self.model, "quasi-static bearings are not available "
+                                  "with start = 'shooting' (use dytem)")
 
     @property
     def total_cycles(self) -> int:
@@ -155,6 +163,22 @@ def check_rpm(rpm) -> float:
     if not math.isfinite(rpm) or rpm <= 0:
         raise ValidationError("rpm", rpm, "must be a finite number > 0 (rev/min)")
     return rpm
+
+
+def check_quasi_static(system: GearSystem, rpm_max: float, settings: Settings) -> None:
+    """Model "dytem-qs" only where the bearings are far stiffer than the excitation:
+    sqrt(k/m) of both bearings >= QS_BEARING_RATIO x the mesh frequency at ``rpm_max``."""
+    if settings.model != "dytem-qs":
+        return
+    s = system
+    w_mesh = 2.0 * math.pi * s.mesh_frequency(rpm_max)
+    w_b = min(math.sqrt(s.bearing_stiffness_pinion / s.mass_pinion),
+              math.sqrt(s.bearing_stiffness_gear / s.mass_gear))
+    if w_b < QS_BEARING_RATIO * w_mesh:
+        raise ValidationError("model", settings.model,
+                              f"quasi-static bearings need bearing natural frequencies >= "
+                              f"{QS_BEARING_RATIO:g} x the mesh frequency; here {w_b:.4g} rad/s "
+                              f"against {w_mesh:.4g} rad/s at {rpm_max:g} rpm (use dytem)")
 
 
 def params_vector(system: GearSystem, rpm: float, settings: Settings) -> np.ndarray:
@@ -184,6 +208,8 @@ def params_vector(system: GearSystem, rpm: float, settings: Settings) -> np.ndar
     for j, i in ((K.P_JD, K.P_ID), (K.P_J1, K.P_I1), (K.P_J2, K.P_I2), (K.P_JL, K.P_IL),
                  (K.P_N1, K.P_M1), (K.P_N2, K.P_M2)):
         p[j] = 1.0 / p[i]
+    if settings.model == "dytem-qs":
+        p[K.P_QB] = 1.0 / s.bearing_stiffness_pinion + 1.0 / s.bearing_stiffness_gear
     return p
 
 
@@ -207,8 +233,9 @@ def initial_state(system: GearSystem, settings: Settings) -> np.ndarray:
     y[2] = th1
     y[4] = th2
     y[6] = th2 - s.load_torque_value / s.shaft_stiffness_gear
-    y[8] = y1
-    y[10] = y2
+    if settings.model != "dytem-qs":  # quasi-static: the deflections are not states
+        y[8] = y1
+        y[10] = y2
     return y
 
 
