@@ -711,6 +711,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     errold = 1e-4
     last_rejected = False
     g_start = -1.0  # exit margin of the frozen regime at the step start (< 0: unknown)
+    wd1 = 0.0  # the mesh force branches at the end of the last accepted step
+    wb1 = 0.0
     g_skip = PROBE_SKIP * p[P_W0]
 
     while t < t_end:
@@ -894,7 +896,9 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                 t_bp = next_abs / fm
                 restart = True
             if lock != 0:
-                wd1, wb1, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+                if hit_bp:  # the new segment's side of the table jump
+                    wd1, wb1, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+                # else wd1, wb1 are those of this point from the step-end test above
                 reg_now = regime_of(wd1, wb1)
                 if reg_now != lock:
                     lock = reg_now
