@@ -68,3 +68,13 @@ def test_refused_where_the_bearings_are_not_stiff():
     with pytest.raises(ValidationError) as e:
         simulate(ozguven1991("A"), 8000.0, model="dytem-qs", start="shooting")
     assert "shooting" in str(e.value)
+
+
+def test_sweep_results_do_not_depend_on_the_thread_count():
+    systems = {"A": ozguven1991("A"), "B": ozguven1991("B")}
+    rpm = [8000.0, 9500.0, 11000.0, 12500.0]
+    one = sweep(systems, rpm, model="dytem-qs", settle_cycles=10, record_cycles=3, threads=1)
+    two = sweep(systems, rpm, model="dytem-qs", settle_cycles=10, record_cycles=3, threads=2,
+                block_size=1)
+    for key in DF + ("max_mesh_force", "rhs_evals", "dte_rms"):
+        np.testing.assert_array_equal(one[key].to_numpy(), two[key].to_numpy())
