@@ -45,9 +45,10 @@ from .tableau import A, C, E, P
 # runtime (NRT). Every other kernel function only reads and writes arrays it is given, so
 # it is compiled without NRT (Numba's internal flag ``_nrt``): no atomic reference-count
 # increments and decrements around array arguments, views and calls, about 40 a step
-# before (issue 14). Measured 10-25 % faster whole runs, bit-identical results
-# (benchmarks/bench_native.py). A function compiled so cannot allocate: Numba refuses to
-# compile np.empty & co. there, so the rule is checked at compile time.
+# before (issue 14). Measured 1.6-1.7x faster whole runs than the same source with NRT in
+# every function, bit-identical results (benchmarks/bench_kernel.py, full mode, what-if
+# "NRT everywhere"). A function compiled so cannot allocate: Numba refuses to compile
+# np.empty & co. there, so the rule is checked at compile time.
 JIT_ALLOC = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
 JIT = dict(JIT_ALLOC, _nrt=False)
 
@@ -215,7 +216,7 @@ def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
     ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location).
     The two models differ only by value selects, not by a branch with array stores: a
     branch that stores made Numba keep reference-count operations on the output array
-    and kept this function from inlining into the stepper (issue 14: 16-19 % of a run)."""
+    and kept this function from inlining into the stepper (issue 14 measured 16-19 %)."""
     wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
     reg = regime_of(wd, wb) if lock == 0 else lock
     w = branch(reg, wd, wb)
