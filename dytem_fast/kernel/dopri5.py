@@ -41,7 +41,16 @@ from .tableau import A, C, E, P
 # fastmath off: it drops NaN checks. error_model="numpy": a division by zero gives inf/nan
 # (caught as status NON_FINITE) instead of raising, as a kernel must, and lets LLVM inline
 # the small helpers (measured 2.1-2.3x faster whole runs, bit-identical results).
-JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+# The drivers that allocate (run_point, run_block) use JIT_ALLOC, Numba's reference-counted
+# runtime (NRT). Every other kernel function only reads and writes arrays it is given, so
+# it is compiled without NRT (Numba's internal flag ``_nrt``): no atomic reference-count
+# increments and decrements around array arguments, views and calls, about 40 a step
+# before (issue 14). Measured 1.6-1.7x faster whole runs than the same source with NRT in
+# every function, bit-identical results (benchmarks/bench_kernel.py, full mode, what-if
+# "NRT everywhere"). A function compiled so cannot allocate: Numba refuses to compile
+# np.empty & co. there, so the rule is checked at compile time.
+JIT_ALLOC = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+JIT = dict(JIT_ALLOC, _nrt=False)
 
 # ---------------------------------------------------------------------- status codes
 OK = 0
@@ -63,13 +72,14 @@ P_CM_CONST = 21  # constant c_m (N s/m) when >= 0
 P_KBAR, P_CBAR = 22, 23  # approximate method: constant stiffness and damping
 P_FMESH = 24  # mesh frequency (Hz): phi = f t
 P_METHOD = 25  # 0 STE method, 1 approximate method
-P_MODEL = 26  # 0 DYTEM (6 DOF), 1 DYTE (gear pair only)
+P_MODEL = 26  # 0 DYTEM (6 DOF), 1 DYTE (gear pair only), 2 DYTEM, quasi-static bearings
 #: reciprocals 1/ID, 1/I1, 1/I2, 1/IL, 1/m1, 1/m2 (the rhs multiplies: no divisions)
 P_JD, P_J1, P_J2, P_JL, P_N1, P_N2 = 27, 28, 29, 30, 31, 32
-N_PARAMS = 33
+P_QB = 33  # quasi-static bearings: the bearings' compliance in series, 1/k1 + 1/k2 (m/N)
+N_PARAMS = 34
 
 METHOD_STE, METHOD_APPROX = 0, 1
-MODEL_DYTEM, MODEL_DYTE = 0, 1
+MODEL_DYTEM, MODEL_DYTE, MODEL_QSB = 0, 1, 2
 
 # --------------------------------------------------------------- reductions layout
 R_MAX_W, R_MIN_W, R_SUM_W = 0, 1, 2
@@ -148,7 +158,16 @@ def engagement(xi, tab, eps):
 # ============================================================ right-hand side
 @njit(**JIT)
 def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
-    """(W_drive, W_back, k, x_s) at (t, y): MODEL.md section 3, before the switch."""
+    """(W_drive, W_back, k, x_s) at (t, y): MODEL.md section 3, before the switch.
+
+    Quasi-static bearings (model MODEL_QSB): the bearing states stay at zero and the
+    bearings deflect statically under the mesh force, y1 = W / k1, y2 = -W / k2 (eq. 5-6
+    without inertia and damping), so delta = delta_r - W q (q = 1/k1 + 1/k2, delta_r
+    the rigid-bearing deflection R1 th1 - R2 th2) and, neglecting the bearings' rate in
+    the mesh damping term (c W' q), W = W0 + k (delta_r - W q - x_s) + c delta_r' solves
+    to W = (W0 + k (delta_r - x_s) + c delta_r') / (1 + k q): the mesh spring in series
+    with the bearings. The division by 1 + k q > 0 keeps the sign of both branches, so
+    the switch, the event functions and the free-flight enclosure are unchanged."""
     phi = p[P_FMESH] * t
     if phi < phi_lo:
         phi = phi_lo
@@ -165,7 +184,12 @@ def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
     delta = p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
     ddelta = p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
     wd = p[P_W0] + k * (delta - x) + c * ddelta
-    return wd, wd + k * p[P_B], k, x
+    wb = wd + k * p[P_B]
+    if p[P_MODEL] == MODEL_QSB:
+        g = 1.0 + k * p[P_QB]
+        wd = wd / g
+        wb = wb / g
+    return wd, wb, k, x
 
 
 @njit(**JIT)
@@ -188,38 +212,54 @@ def branch(reg, wd, wb):
     return 0.0
 
 
-@njit(**JIT)
-def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
-    """dy = f(t, y) for MODEL.md eq. 1-6 (DYTEM) or section 10 (DYTE).
+@njit(inline="always", **JIT)
+def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """(w, dy0 .. dy11): the mesh force and f(t, y) for MODEL.md eq. 1-6 (DYTEM) or
+    section 10 (DYTE), as values; with quasi-static bearings (MODEL_QSB) eq. 1-4, the
+    bearing states held at zero (their deflection is in :func:`mesh_force`).
 
-    ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location)."""
+    ``lock`` 0 applies the switch; 1, 2, 3 force that regime's branch (event location).
+    The two models differ only by value selects, not by a branch with array stores: a
+    branch that stores made Numba keep reference-count operations on the output array
+    and kept this function from inlining into the stepper (issue 14 measured 16-19 %)."""
     wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
     reg = regime_of(wd, wb) if lock == 0 else lock
     w = branch(reg, wd, wb)
-    if p[P_MODEL] == MODEL_DYTE:
-        dy[0] = 0.0
-        dy[1] = 0.0
-        dy[2] = y[3]
-        dy[3] = (p[P_TD] - w * p[P_R1]) * p[P_J1]
-        dy[4] = y[5]
-        dy[5] = (w * p[P_R2] - p[P_TL]) * p[P_J2]
-        for i in range(6, 12):
-            dy[i] = 0.0
-        return w
+    dyte = p[P_MODEL] == MODEL_DYTE
+    # DYTE and quasi-static bearings: the bearing states do not move
+    still = dyte or p[P_MODEL] == MODEL_QSB
     tw1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
     tw2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
-    dy[0] = y[1]
-    dy[1] = (p[P_TD] - tw1) * p[P_JD]
-    dy[2] = y[3]
-    dy[3] = (tw1 - w * p[P_R1]) * p[P_J1]
-    dy[4] = y[5]
-    dy[5] = (w * p[P_R2] - tw2) * p[P_J2]
-    dy[6] = y[7]
-    dy[7] = (tw2 - p[P_TL]) * p[P_JL]
-    dy[8] = y[9]
-    dy[9] = (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
-    dy[10] = y[11]
-    dy[11] = (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
+    # DYTE: rigid shafts and bearings, the torques act on the pair directly
+    q1 = p[P_TD] if dyte else tw1
+    q2 = p[P_TL] if dyte else tw2
+    d0 = 0.0 if dyte else y[1]
+    d1 = 0.0 if dyte else (p[P_TD] - tw1) * p[P_JD]
+    d3 = (q1 - w * p[P_R1]) * p[P_J1]
+    d5 = (w * p[P_R2] - q2) * p[P_J2]
+    d6 = 0.0 if dyte else y[7]
+    d7 = 0.0 if dyte else (tw2 - p[P_TL]) * p[P_JL]
+    d8 = 0.0 if still else y[9]
+    d9 = 0.0 if still else (w - p[P_C1] * y[9] - p[P_K1] * y[8]) * p[P_N1]
+    d10 = 0.0 if still else y[11]
+    d11 = 0.0 if still else (-w - p[P_C2] * y[11] - p[P_K2] * y[10]) * p[P_N2]
+    return w, d0, d1, y[3], d3, y[5], d5, d6, d7, d8, d9, d10, d11
+
+
+@njit(inline="always", **JIT)
+def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """dy = f(t, y) (:func:`rates`); returns the mesh force."""
+    (w, dy[0], dy[1], dy[2], dy[3], dy[4], dy[5], dy[6], dy[7], dy[8], dy[9], dy[10],
+     dy[11]) = rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    return w
+
+
+@njit(inline="always", **JIT)
+def rhs_stage(t, y, K, s, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """K[s] = f(t, y) (:func:`rates`), by index: a row view K[s] passed to :func:`rhs`
+    costs an atomic reference-count increment and decrement per call."""
+    (w, K[s, 0], K[s, 1], K[s, 2], K[s, 3], K[s, 4], K[s, 5], K[s, 6], K[s, 7], K[s, 8],
+     K[s, 9], K[s, 10], K[s, 11]) = rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     return w
 
 
@@ -233,24 +273,24 @@ def dp_step(t, y, h, K, ynew, ytmp, p, km, xs, period, interp, phi_lo, phi_hi, l
     n = 12  # a compile-time constant: the stage loops unroll and vectorise
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
-    rhs(t + C2 * h, ytmp, K[1], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C2 * h, ytmp, K, 1, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A31 * K[0, i] + A32 * K[1, i])
-    rhs(t + C3 * h, ytmp, K[2], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C3 * h, ytmp, K, 2, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A41 * K[0, i] + A42 * K[1, i] + A43 * K[2, i])
-    rhs(t + C4 * h, ytmp, K[3], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C4 * h, ytmp, K, 3, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A51 * K[0, i] + A52 * K[1, i] + A53 * K[2, i] + A54 * K[3, i])
-    rhs(t + C5 * h, ytmp, K[4], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + C5 * h, ytmp, K, 4, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A61 * K[0, i] + A62 * K[1, i] + A63 * K[2, i] + A64 * K[3, i]
                               + A65 * K[4, i])
-    rhs(t + h, ytmp, K[5], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + h, ytmp, K, 5, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     for i in range(n):
         ynew[i] = y[i] + h * (A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i]
                               + A76 * K[5, i])
-    rhs(t + h, ynew, K[6], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t + h, ynew, K, 6, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     acc = 0.0
     for i in range(n):
         err = h * (E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
@@ -358,15 +398,24 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
             red[R_PRE_N] += 1.0
         return reg
     dyte = p[P_MODEL] == MODEL_DYTE
+    qsb = p[P_MODEL] == MODEL_QSB
     dte = p[P_R1] * y[2] - p[P_R2] * y[4]
+    y1 = y[8]
+    y2 = y[10]
     if dyte:
         fb1 = w
         fb2 = -w
         tq1 = math.nan
         tq2 = math.nan
     else:
-        fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
-        fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
+        if qsb:  # the static bearing deflections under W (mesh_force)
+            y1 = w / p[P_K1]
+            y2 = -w / p[P_K2]
+            fb1 = w
+            fb2 = -w
+        else:
+            fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
+            fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
         tq1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
         tq2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
     phi = p[P_FMESH] * t
@@ -410,8 +459,8 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
         hist[r, H_S1] = w * st * engagement(xi_t, s1, eps)
         hist[r, H_S2] = w * st * engagement(xi_t, s2, eps)
         hist[r, H_DTE] = dte
-        hist[r, H_Y1] = y[8]
-        hist[r, H_Y2] = y[10]
+        hist[r, H_Y1] = y1
+        hist[r, H_Y2] = y2
         hist[r, H_FB1] = fb1
         hist[r, H_FB2] = fb2
         hist[r, H_T1] = tq1
@@ -585,7 +634,7 @@ PROBE_SKIP = 0.25
 
 
 # ================================================================== the driver
-@njit(**JIT)
+@njit(**JIT_ALLOC)
 def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
               locate, use_bp, red, hist, stop):
@@ -611,7 +660,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     ext = np.empty((6, ppc))
     engagement_extremes(share, s1, s2, eps, ppc, ext)
     reset_reductions(red)
-    n_active = 4 if p[P_MODEL] == MODEL_DYTE else 12
+    # states in the error norm: those that move (the others stay exactly at y0)
+    n_active = 4 if p[P_MODEL] == MODEL_DYTE else (8 if p[P_MODEL] == MODEL_QSB else 12)
     fm = p[P_FMESH]
     spacing = 1.0 / (ppc * fm)  # s between output points
     n_out = (n_settle + n_record) * ppc
@@ -649,7 +699,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     t = 0.0
     wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
     lock = regime_of(wd, wb) if (locate == 1 and fixed == 0) else 0
-    rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    rhs_stage(t, y, K, 0, p, km, xs, period, interp, phi_lo, phi_hi, lock)
     nfev = 1
     prev_reg = record(0, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, eps, ext,
                       n_pre0, n_rec0, track0, red, hist, 0)
@@ -669,6 +719,8 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     errold = 1e-4
     last_rejected = False
     g_start = -1.0  # exit margin of the frozen regime at the step start (< 0: unknown)
+    wd1 = 0.0  # the mesh force branches at the end of the last accepted step
+    wb1 = 0.0
     g_skip = PROBE_SKIP * p[P_W0]
 
     while t < t_end:
@@ -766,7 +818,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                     # the start already lies outside the frozen regime: re-freeze, retry
                     lock = regime_of(wd0, wb0)
                     g_start = -1.0
-                    rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+                    rhs_stage(t, y, K, 0, p, km, xs, period, interp, phi_lo, phi_hi, lock)
                     nfev += 1
                     rejected += 1
                     continue
@@ -855,14 +907,16 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                 t_bp = next_abs / fm
                 restart = True
             if lock != 0:
-                wd1, wb1, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+                if hit_bp:  # the new segment's side of the table jump
+                    wd1, wb1, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+                # else wd1, wb1 are those of this point from the step-end test above
                 reg_now = regime_of(wd1, wb1)
                 if reg_now != lock:
                     lock = reg_now
                     restart = True
                 g_start = exit_margin(lock, wd1, wb1)
         if restart:
-            rhs(t, y, K[0], p, km, xs, period, interp, phi_lo, phi_hi, lock)
+            rhs_stage(t, y, K, 0, p, km, xs, period, interp, phi_lo, phi_hi, lock)
             nfev += 1
         else:
             for i in range(n):
@@ -898,7 +952,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
 
 
 # ============================================================ sweep drivers
-@njit(**JIT)
+@njit(**JIT_ALLOC)
 def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
               periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
