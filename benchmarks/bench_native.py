@@ -133,7 +133,7 @@ class KernelPoint:
                              st.settle_cycles, st.record_cycles, st.points_per_cycle, 0,
                              st.substeps, st.rtol, st.atol, st.max_step / self.p[K.P_FMESH],
                              st.step_budget, int(st.locate_switches), int(st.breakpoints),
-                             self.red, self.hist)
+                             self.red, self.hist, K.NO_STOP)
         r = self.red
         return dict(status=status, nfev=int(r[K.R_NFEV]), steps=int(r[K.R_STEPS]),
                     rejected=int(r[K.R_REJECTED]), max_w=r[K.R_MAX_W], min_w=r[K.R_MIN_W],
