@@ -197,3 +197,36 @@ def linear_c(presets):
     mesh = MeshTable.sinusoid(k, w0, stiffness_amplitude=0.0, te_amplitude=0.02 * w0 / k,
                               samples=512)
     return s.replace(mesh=mesh, shaft_damping_ratio=0.2)
+
+
+# ------------------------------------------------------------ an asymmetric drive
+def asymmetric_drive(**changes):
+    """A reduction drive in which every pinion/gear pair of quantities differs (issue 16):
+    z 25/38 (module 4 mm, face 15 mm, 20 deg: base radii R2 = 1.52 R1), distinct
+    inertias (ID, I1, I2, IL), masses, bearing stiffnesses and dampings, shaft
+    stiffnesses; the load torque TL = TD R2/R1 derived (so TL != TD), the mesh damping
+    ratio left at its default, the mesh from the pair's geometry (pinion and gear root
+    stresses differ). The presets are all symmetric (R1 = R2, I1 = I2 = IL, m1 = m2,
+    k1 = k2, TL = TD), where a pinion/gear swap is invisible."""
+    from dytem_fast.mesh.geometry import GearPair
+    from dytem_fast.system import GearSystem
+
+    pair = GearPair(z1=25, z2=38, module=4e-3, face_width=15e-3)
+    r1 = 0.5 * 25 * 4e-3 * math.cos(math.radians(20.0))
+    r2 = 0.5 * 38 * 4e-3 * math.cos(math.radians(20.0))
+    td = 107.9
+    fields = dict(inertia_drive=0.0058, inertia_pinion=0.00115, inertia_gear=0.0061,
+                  inertia_load=0.021, mass_pinion=0.94, mass_gear=2.1,
+                  base_radius_pinion=r1, base_radius_gear=r2, teeth_pinion=25, teeth_gear=38,
+                  shaft_stiffness_pinion=1900.0, shaft_stiffness_gear=5200.0,
+                  bearing_stiffness_pinion=2.6e9, bearing_stiffness_gear=1.5e9,
+                  bearing_damping_pinion=8800.0, bearing_damping_gear=4700.0,
+                  drive_torque=td, mesh=MeshTable.from_geometry(pair, td / r1),
+                  backlash=1e-4, name="asymmetric")
+    fields.update(changes)
+    return GearSystem(**fields)
+
+
+@pytest.fixture(scope="session")
+def asymmetric():
+    return asymmetric_drive()
