@@ -32,6 +32,7 @@ Numerical choices, each measurable by the benchmarks (``benchmarks/``):
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from numba import njit
@@ -42,6 +43,13 @@ from .tableau import A, C, E, P
 # (caught as status NON_FINITE) instead of raising, as a kernel must, and lets LLVM inline
 # the small helpers (measured 2.1-2.3x faster whole runs, bit-identical results).
 JIT = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
+#: DYTEM_BOUNDSCHECK=1: every array index checked (an IndexError instead of silent heap
+#: corruption; the CI runs the kernel tests so, .ci/run). Numba's on-disk cache does not
+#: key on the flag, so the checked kernel is never cached: it cannot be loaded by, or
+#: replace, the unchecked one.
+BOUNDSCHECK = os.environ.get("DYTEM_BOUNDSCHECK", "") == "1"
+if BOUNDSCHECK:
+    JIT.update(cache=False, boundscheck=True)
 
 # ---------------------------------------------------------------------- status codes
 OK = 0
