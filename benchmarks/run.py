@@ -21,15 +21,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _common as C  # noqa: E402
 
-BENCHMARKS = ["bench_scipy", "bench_kernel", "bench_scaling", "bench_startup", "bench_memory",
-              "bench_paper", "bench_shooting"]
+BENCHMARKS = ["bench_scipy", "bench_kernel", "bench_cost", "bench_scaling", "bench_startup",
+              "bench_memory", "bench_paper", "bench_shooting"]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="seconds, not minutes (CI)")
     ap.add_argument("--only", nargs="*", default=None,
-                    help="benchmark names (scipy, kernel, scaling, startup, memory, paper, shooting)")
+                    help="benchmark names (scipy, kernel, cost, scaling, startup, memory, paper, shooting)")
     args = ap.parse_args(argv)
     names = BENCHMARKS
     if args.only:
