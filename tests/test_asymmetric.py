@@ -361,3 +361,27 @@ def test_metrics_from_the_scipy_trajectory(trajectory):
     assert m["backside_fraction"] == pytest.approx(np.mean(reg == 3), abs=1.5 / reg.size)
     assert m["separation_fraction"] > 0.05 and m["backside_fraction"] > 0.05
     assert abs(m["regime_switches"] - np.count_nonzero(np.diff(reg))) <= 2
+
+
+def test_sweep_rows_equal_simulate(asymmetric):
+    """The sweep path builds its own kernel inputs (mesh frequency z1 n/60 vectorised,
+    parameter rows per variant): on the asymmetric drive its rows equal simulate() to
+    the bit, for both models and with a varied gear-side parameter."""
+    from dytem_fast import sweep
+
+    rpm = [7000.0, 11000.0]
+    df = sweep({"asym": asymmetric}, rpm, vary={"bearing_damping_gear": [4700.0, 9400.0]},
+               model="dytem", settle_cycles=10, record_cycles=4, threads=1)
+    dfe = sweep({"asym": asymmetric}, rpm, model="dyte", settle_cycles=10, record_cycles=4,
+                threads=1)
+    assert np.allclose(df.mesh_frequency, 25 * df.rpm / 60.0, rtol=1e-15)
+    checks = [(row, asymmetric.replace(bearing_damping_gear=row.bearing_damping_gear), "dytem")
+              for row in df.itertuples()]
+    checks += [(row, asymmetric, "dyte") for row in dfe.itertuples()]
+    for row, system, model in checks:
+        m = simulate(system, row.rpm, model=model, settle_cycles=10, record_cycles=4,
+                     history=False).metrics
+        for key in ("df_pinion", "df_gear", "max_mesh_force", "max_bearing_force_gear",
+                    "dte_rms", "rhs_evals"):
+            got, want = getattr(row, key), m[key]
+            assert got == want, (model, row.rpm, key, got, want)

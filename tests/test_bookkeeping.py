@@ -148,3 +148,21 @@ def test_no_comparison_window_without_settle_cycles(presets):
     assert m["status"] == "ok"
     assert m["settled"] is False or m["settled"] == False  # noqa: E712 (numpy bool)
     assert np.isnan(m["settle_change"])
+
+
+def test_a_failed_point_is_not_settled(presets):
+    """A run stopped by its step budget inside the recording window has a comparison
+    window and a partial recording one whose extremes may well agree: it must still not
+    be called settled, and its metrics are NaN (pack.metrics_from_reductions)."""
+    s = presets["C"]
+    full = simulate(s, 10650.0, settle_cycles=30, record_cycles=10, history=False).metrics
+    budget = full["steps"] + full["rejected_steps"] - 20  # stops in the last cycle
+    r = simulate(s, 10650.0, settle_cycles=30, record_cycles=10, max_steps=budget)
+    m = r.metrics
+    assert m["status"] == "max_steps"
+    assert len(r.history) > 9 * PPC  # it did record most of the window
+    w = r.history.mesh_force.to_numpy()
+    assert abs(w.max() - full["max_mesh_force"]) < 0.01 * s.static_load  # would pass the test
+    assert not m["settled"]
+    for key in ("df_pinion", "max_mesh_force", "separation_fraction"):
+        assert np.isnan(m[key]), key
