@@ -143,11 +143,15 @@ def test_the_cases_separate_and_collide(pair):
 
 def test_no_comparison_window_without_settle_cycles(presets):
     """settle_cycles = 0: there is no window before the recording one, so the run is
-    not called settled and settle_change is NaN (not 0: nothing was compared)."""
-    m = simulate(presets["C"], 10650.0, settle_cycles=0, record_cycles=5, history=False).metrics
+    not called settled and settle_change is NaN (not 0: nothing was compared); the
+    window's first point is no switch (there is no point before it to switch from)."""
+    r = simulate(presets["C"], 10650.0, settle_cycles=0, record_cycles=5)
+    m = r.metrics
     assert m["status"] == "ok"
     assert m["settled"] is False or m["settled"] == False  # noqa: E712 (numpy bool)
     assert np.isnan(m["settle_change"])
+    reg = r.history.regime.to_numpy()
+    assert m["regime_switches"] == np.count_nonzero(np.diff(reg)) > 0
 
 
 def test_a_failed_point_is_not_settled(presets):
