@@ -329,9 +329,7 @@ def test_trajectory_matches_scipy(trajectory):
     assert np.array_equal(h.regime.to_numpy()[clear], forces[clear, 1].astype(int))
     assert set(h.regime.unique()) == {1, 2, 3}
     assert r.metrics["located_switches"] == switches
-    # the mean mesh force of a steady impacting drive is not W0, but the torque balance
-    # still holds on average over whole cycles: W0 = TD/R1 enters both ends
-    assert r.metrics["min_mesh_force"] < 0 < r.metrics["max_mesh_force"]
+    assert r.metrics["min_mesh_force"] < 0 < r.metrics["max_mesh_force"]  # real impacts
 
 
 def test_metrics_from_the_scipy_trajectory(trajectory):

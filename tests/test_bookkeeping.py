@@ -100,7 +100,7 @@ def test_expected_settled_flags(pair):
     expected = {"C-10650": True, "C-10650-short": True, "B-6300": False,
                 "A-12000-transient": False, "impact-8000-short-settle": False}
     if name in expected:
-        assert run.metrics["settled"] is expected[name] or run.metrics["settled"] == expected[name]
+        assert bool(run.metrics["settled"]) is expected[name]
     if name == "C-10650":
         assert run.metrics["settle_change"] < 2e-3
         assert run.metrics["separation_fraction"] > 0.1
@@ -148,7 +148,7 @@ def test_no_comparison_window_without_settle_cycles(presets):
     r = simulate(presets["C"], 10650.0, settle_cycles=0, record_cycles=5)
     m = r.metrics
     assert m["status"] == "ok"
-    assert m["settled"] is False or m["settled"] == False  # noqa: E712 (numpy bool)
+    assert bool(m["settled"]) is False
     assert np.isnan(m["settle_change"])
     reg = r.history.regime.to_numpy()
     assert m["regime_switches"] == np.count_nonzero(np.diff(reg)) > 0
