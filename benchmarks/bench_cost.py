@@ -1,9 +1,10 @@
 """Issue 16: bounds on the step controller's cost (work counts, not times).
 
 A wrong step-control constant can leave every metric within 2e-6 of the right answer
-and still multiply the work: the controller exponent 0.2 - 0.75 beta replaced by a
-wrong one raised the rejected steps by 31-212 % (system C at 10 650 rpm: 336 -> 1048)
-and no test saw it. The counters the kernel reports for a point (accepted steps,
+and still multiply the work: the controller exponent 0.2 - 0.75 beta replaced by
+0.25 - 0.75 beta raises the rejected steps at these points by 2-210 % (system C at
+10 650 rpm: 337 -> 1046) and the RHS evaluations by up to 6 %, and no test saw it
+(tests/mutation, mutant ``controller-exponent``). The counters the kernel reports for a point (accepted steps,
 rejected steps, right-hand-side evaluations, located switches) are deterministic (no
 time in them), so they are compared with the values recorded here for fixed points,
 within a stated band: above it is a gross regression (``run.py`` exits non-zero, in

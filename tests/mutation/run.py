@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -74,8 +75,8 @@ def command_of(m: Mutant | None, checks=None, cmd=None) -> list[str]:
     return [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *checks]
 
 
-def run_checks(copy: Path, argv: list[str], env_extra: dict) -> tuple[bool, str, float]:
-    """(passed, last lines of output, seconds)."""
+def run_checks(copy: Path, argv: list[str], env_extra: dict, full: bool = False):
+    """(passed, last line of output (or all of it with ``full``), seconds)."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(copy), *filter(None, [env.get("PYTHONPATH")])])
     env.pop("DYTEM_BOUNDSCHECK", None)
@@ -88,6 +89,8 @@ def run_checks(copy: Path, argv: list[str], env_extra: dict) -> tuple[bool, str,
         return False, f"timeout after {TIMEOUT_S} s", time.perf_counter() - t0
     out = (proc.stdout + proc.stderr).strip().splitlines()
     tail = out[-1] if out else ""
+    if full:
+        tail = "\n".join(out)
     if proc.returncode < 0:
         tail = f"killed by signal {-proc.returncode} (crash)"
     return proc.returncode == 0, tail, time.perf_counter() - t0
@@ -99,6 +102,34 @@ def sanity(copy: Path) -> None:
                                     "import dytem_fast, sys; print(dytem_fast.__file__)"], {})
     if not ok or not tail.startswith(str(copy)):
         sys.exit(f"error: the checks would not import the copy ({tail})")
+
+
+def confirm(copy: Path, m: Mutant, path: Path, original: str, stat) -> tuple[bool, str]:
+    """Run a survivor against the whole suite. A failure counts as a kill only if the
+    failing tests fail again with the mutant and pass without it (a test that fails on
+    a loaded machine either way is flaky, not a kill)."""
+    def mutated(argv):
+        path.write_text(original.replace(m.original, m.replacement, 1))
+        try:
+            return run_checks(copy, argv, m.env, full=True)
+        finally:
+            path.write_text(original)
+            os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+
+    ok, out, _ = mutated(command_of(None, checks=["-rf"], cmd=()))
+    last = out.splitlines()[-1] if out else ""
+    if ok:
+        return False, last
+    failed = [ln.split()[1] for ln in out.splitlines() if ln.startswith("FAILED ")]
+    if not failed:
+        return True, last
+    again, _, _ = mutated(command_of(None, checks=failed, cmd=()))
+    clean, _, _ = run_checks(copy, command_of(None, checks=failed, cmd=()), m.env)
+    if not again and clean:
+        return True, f"{last} ({', '.join(failed)})"
+    return False, f"{last}; flaky, not a kill: {', '.join(failed)} " \
+                  f"({'passes' if again else 'fails'} with the mutant on a rerun, " \
+                  f"{'passes' if clean else 'fails'} without it)"
 
 
 def main(argv=None) -> int:
@@ -126,6 +157,8 @@ def main(argv=None) -> int:
             print(f"{m.id:28s} {m.file:30s} {m.description}")
         return 0
 
+    # SIGTERM as an exception: the check in flight is killed and the copy removed
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit("stopped by SIGTERM"))
     results = []
     t_all = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="dytem-mutation-") as tmp:
@@ -166,15 +199,9 @@ def main(argv=None) -> int:
             row = {"id": m.id, "file": m.file, "description": m.description, "killed": killed,
                    "seconds": dt, "by": tail, "checks": " ".join(m.checks) or " ".join(m.cmd)}
             if not killed and args.confirm_survivors:
-                path.write_text(original.replace(m.original, m.replacement, 1))
-                try:
-                    ok2, tail2, dt2 = run_checks(copy, command_of(None, checks=[], cmd=()), m.env)
-                finally:
-                    path.write_text(original)
-                    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
-                row["whole_suite"] = "killed" if not ok2 else "survived"
-                row["by"] += f" | whole suite: {tail2}"
-                row["killed"] = killed = not ok2
+                killed, note = confirm(copy, m, path, original, stat)
+                row["by"] += f" | whole suite: {note}"
+                row["killed"] = killed
             if m.file.startswith("dytem_fast/kernel/") and pristine.is_dir():
                 shutil.rmtree(cache, ignore_errors=True)
                 shutil.copytree(pristine, cache, copy_function=shutil.copy2)
