@@ -32,6 +32,7 @@ Numerical choices, each measurable by the benchmarks (``benchmarks/``):
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from numba import njit
@@ -51,6 +52,14 @@ from .tableau import A, C, E, P
 # np.empty & co. there, so the rule is checked at compile time.
 JIT_ALLOC = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
 JIT = dict(JIT_ALLOC, _nrt=False)
+#: DYTEM_BOUNDSCHECK=1: every array index checked (an IndexError instead of silent heap
+#: corruption; the CI runs the kernel tests so, .ci/run). Numba's on-disk cache does not
+#: key on the flag, so the checked kernel is never cached: it cannot be loaded by, or
+#: replace, the unchecked one.
+BOUNDSCHECK = os.environ.get("DYTEM_BOUNDSCHECK", "") == "1"
+if BOUNDSCHECK:
+    JIT_ALLOC.update(cache=False, boundscheck=True)
+    JIT.update(cache=False, boundscheck=True)
 
 # ---------------------------------------------------------------------- status codes
 OK = 0
