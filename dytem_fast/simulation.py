@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from .kernel import dopri5 as K
-from .kernel.pack import (METRIC_UNITS, order_amplitudes, STATUS_MESSAGES, STATUS_NAMES, Settings, check_rpm,
+from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings,
+                          check_quasi_static, check_rpm, order_amplitudes,
                           dyte_nan, initial_state, metrics_from_reductions, params_vector,
                           static_maxima, table_arrays)
 from .system import GearSystem
@@ -40,16 +42,38 @@ class Response:
     (units in :data:`HISTORY_UNITS`), or None when not kept. ``tooth_force`` and the root
     stresses of the history belong to one tracked tooth pair: the pair that enters
     contact at the start of the recording window (zero outside its engagement).
+
+    The history is kept as the kernel wrote it, ``history_array`` (rows x 16, the columns
+    of :data:`HISTORY_UNITS` in that order), and the pandas table ``history`` is built
+    from it on first access (a DataFrame costs about 1-2 ms, more than the kernel at many
+    points); :meth:`history_column` reads one column as a numpy view without pandas.
     """
 
     system: GearSystem
     rpm: float
     settings: Settings
     metrics: dict
-    history: pd.DataFrame | None = None
+    history_array: np.ndarray | None = None
     units: dict = field(default_factory=lambda: dict(METRIC_UNITS))
     #: start="shooting": the periodic orbit (dytem_fast.shooting.Orbit) or None
     orbit: object | None = None
+
+    @functools.cached_property
+    def history(self) -> pd.DataFrame | None:
+        """The history table (built once, on first access), or None when not kept."""
+        if self.history_array is None:
+            return None
+        return history_frame(self.history_array, self.history_array.shape[0])
+
+    def history_column(self, name: str) -> np.ndarray:
+        """One history column (a name of :data:`HISTORY_UNITS`) as a read-only numpy view."""
+        if self.history_array is None:
+            raise ValueError("no history was kept (simulate(..., history=False))")
+        if name not in _HIST_INDEX:
+            raise KeyError(f"{name!r}: not a history column; known: {', '.join(_HIST_INDEX)}")
+        col = self.history_array[:, _HIST_INDEX[name]]
+        col.flags.writeable = False
+        return col
 
     @property
     def ok(self) -> bool:
@@ -74,7 +98,13 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
 
     method: ``"ste"`` (time-varying k_m and c_m, MODEL.md eq. 14) or ``"approximate"``
       (constant k = 1/mean(1/k_m), eq. 22-24).
-    model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10).
+    model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10), or
+      ``"dytem-qs"``: DYTEM with quasi-static bearings (their deflection W/k in series with
+      the mesh, no bearing inertia or damping: :func:`dytem_fast.kernel.dopri5.mesh_force`),
+      for bearings far stiffer than the excitation (natural frequencies >= 20x the mesh
+      frequency, else a ValidationError): it removes the step-size limit of the stiff
+      bearing modes (systems A, B: about 10x faster, dynamic factors within 0.1 %,
+      ``benchmarks/bench_stiff.py``); bearing forces are then W itself.
     start: ``"steady"`` (static deflections, zero velocities), ``"transient"`` (all zero,
       torques applied as steps at t = 0) or ``"shooting"`` (the periodic steady state by
       Newton's method on the period map, its Floquet multipliers, and a time-marching
@@ -111,6 +141,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
 
         return simulate_shooting(system, rpm, settings, history=history, options=shooting)
     rpm = check_rpm(rpm)
+    check_quasi_static(system, rpm, settings)
     p = params_vector(system, rpm, settings)
     y0 = initial_state(system, settings)
     km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)
@@ -127,10 +158,8 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
-    frame = None
-    if history:
-        frame = history_frame(hist, int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N]))
-    return Response(system, rpm, settings, metrics, frame)
+    rows = int(min(n_rec, red[K.R_N])) if status == K.OK else int(red[K.R_N])
+    return Response(system, rpm, settings, metrics, hist[:rows] if history else None)
 
 
 def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, status: int) -> dict:
@@ -145,8 +174,10 @@ def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, statu
 
 
 def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
-    """The first ``rows`` rows of a kernel history array as ``Response.history``."""
-    frame = pd.DataFrame({name: hist[:rows, idx] for name, idx in _HIST_INDEX.items()})
-    frame["regime"] = frame["regime"].astype(np.int8)
+    """The first ``rows`` rows of a kernel history array as ``Response.history`` (its own
+    copy of the data)."""
+    cols = {name: hist[:rows, idx].copy() for name, idx in _HIST_INDEX.items()}
+    cols["regime"] = cols["regime"].astype(np.int8)
+    frame = pd.DataFrame(cols, copy=False)
     frame.attrs["units"] = dict(HISTORY_UNITS)
     return frame
