@@ -84,6 +84,15 @@ def test_each_system_parameter_changes_the_hash(base, field):
     only through the mesh table, which is given (so every kernel input stays the same and
     so does the hash), and TL is fixed by TD R2 = TL R1 (another value is refused)."""
     system, spec, h = base
+    if field in ("teeth_pinion", "teeth_gear", "base_radius_pinion", "base_radius_gear"):
+        # a system built from its gears refuses these (they would disagree with the pair:
+        # issue 10); the same system on a table that only holds the arrays accepts them
+        with pytest.raises(ValidationError, match=field):
+            value = getattr(system, field)
+            system.replace(**{field: value + 1 if field.startswith("teeth") else value * (1 + 1e-6)})
+        system = system.with_mesh(dataclasses.replace(system.mesh, rebuild=None))
+        spec = _spec({"X": system})
+        h = _hash(spec)
     if field == "teeth_gear":
         changed = system.replace(teeth_gear=system.teeth_gear + 1)
         g0, g1 = grid_of(spec), grid_of(_spec({"X": changed}))
@@ -98,7 +107,10 @@ def test_each_system_parameter_changes_the_hash(base, field):
     value = getattr(system, field)
     if value is None:  # optional overrides (shaft dampings, constant mesh damping)
         value = 1.0
-    changed = system.replace(**{field: _nudge(value)})
+    changes = {field: _nudge(value)}
+    if field == "base_radius_pinion":  # W0 = TD / R1 kept: the plain table holds one load
+        changes["drive_torque"] = system.drive_torque * changes[field] / value
+    changed = system.replace(**changes)
     assert _hash(_spec({"X": changed})) != h, field
 
 
