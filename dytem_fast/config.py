@@ -99,6 +99,7 @@ def system_from_mapping(data: dict, base_dir: Path | None = None, where: str = "
             raise ValidationError(f"{where}{key}", data[key],
                                   f"unknown key; known: {', '.join(SYSTEM_TABLES)}, {', '.join(sorted(OVERRIDES))}")
     _check_ratios_have_effect(data, where)
+    _check_both_and_one_agree(data, where)
     mesh_changes = {k: data.pop(k) for k in _MESH_OVERRIDES if k in data}
     base = None
     if pre is not None:
@@ -180,6 +181,31 @@ def _check_ratios_have_effect(data: dict, where: str) -> None:
     if "mesh_damping_ratio" in data and "mesh_damping" in data:
         raise ValidationError(f"{where}mesh_damping_ratio", data["mesh_damping_ratio"],
                               "has no effect: mesh_damping (a constant c_m) is given")
+
+
+#: keys that set both gears -> the keys that set one of them
+_BOTH_KEYS = {"bearing_stiffness": ("bearing_stiffness_pinion", "bearing_stiffness_gear"),
+              "bearing_damping": ("bearing_damping_pinion", "bearing_damping_gear"),
+              "shaft_stiffness": ("shaft_stiffness_pinion", "shaft_stiffness_gear"),
+              "tip_relief": ("tip_relief_pinion", "tip_relief_gear")}
+
+
+def _check_both_and_one_agree(data: dict, where: str) -> None:
+    """A key for both gears (``shaft_stiffness``) beside one for one gear
+    (``shaft_stiffness_gear``) must give the same value: otherwise one of them would be
+    dropped without a word."""
+    from .system import OVERRIDES
+
+    for both, ones in _BOTH_KEYS.items():
+        if both not in data:
+            continue
+        unit = OVERRIDES[both][0]
+        value = to_si(data[both], unit, f"{where}{both}")
+        for one in ones:
+            if one in data and not _same(to_si(data[one], unit, f"{where}{one}"), value):
+                raise ValidationError(f"{where}{one}", data[one],
+                                      f"disagrees with {both} = {data[both]!r}, which sets both gears; "
+                                      "give each value once")
 
 
 def _same(a: float, b: float) -> bool:

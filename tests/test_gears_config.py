@@ -284,3 +284,39 @@ def test_bad_body_iso_and_root_relief_values_name_their_key(tmp_path, extra, key
     with pytest.raises(ValidationError) as info:
         system(tmp_path, OWN_DYNAMICS + GEARS_3045 + extra)
     assert info.value.key == key
+
+
+@pytest.mark.parametrize("head", [PRESET, OWN_DYNAMICS], ids=["preset", "no-preset"])
+@pytest.mark.parametrize("extra, key", [
+    ('shaft_stiffness = "2e4 N*m/rad"\nshaft_stiffness_gear = "4e4 N*m/rad"\n', "shaft_stiffness_gear"),
+    ('bearing_damping = "1e3 N*s/m"\nbearing_damping_pinion = "2e3 N*s/m"\n', "bearing_damping_pinion"),
+    ('bearing_stiffness = "5e8 N/m"\nbearing_stiffness_gear = "6e8 N/m"\n', "bearing_stiffness_gear"),
+    ('tip_relief = "8 um"\ntip_relief_pinion = "5 um"\n', "tip_relief_pinion"),
+])
+def test_a_value_for_both_and_one_that_disagree_is_an_error(tmp_path, head, extra, key):
+    """Review of issue 10: ``shaft_stiffness`` (both shafts) beside ``shaft_stiffness_gear``
+    with another value silently kept whichever came last in the file (and tip_relief beside
+    tip_relief_pinion the pinion's); two values that disagree are an error naming the key.
+    Equal values, typed twice from the same drawing, are allowed."""
+    both, one = extra.splitlines()
+    text = "".join(line + "\n" for line in head.splitlines() if line.split(" =")[0] != both.split(" =")[0])
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, text + extra + GEARS_3045)
+    assert info.value.key == key
+    value = both.split("=", 1)[1]
+    same = system(tmp_path, text + both + "\n" + one.split("=")[0] + "=" + value + "\n" + GEARS_3045)
+    ref = system(tmp_path, text + both + "\n" + GEARS_3045)
+    assert same.describe() == ref.describe()
+    assert np.array_equal(same.mesh.static_te, ref.mesh.static_te)
+
+
+@pytest.mark.parametrize("table, key", [
+    ('runout_phase1 = "30 deg"\n', "errors.runout_phase1"),
+    ('runout2 = "0 um"\nrunout_phase2 = "30 deg"\n', "errors.runout_phase2"),
+])
+def test_a_runout_phase_without_a_runout_is_an_error(tmp_path, table, key):
+    """Review of issue 10: a runout phase with no (or zero) runout of that gear does nothing
+    and was accepted silently."""
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, OWN_DYNAMICS + GEARS_3045 + "[gears.errors]\n" + table)
+    assert info.value.key == key

@@ -451,6 +451,10 @@ def errors_from_mapping(d: dict, pair: GearPair) -> GearErrors:
             kw[key] = tuple(to_si(v, "m", f"errors.{key}[{i}]") for i, v in enumerate(value))
         else:
             kw[key] = to_si(value, _ERROR_UNITS[key], f"errors.{key}")
+    for i in (1, 2):  # a phase of no eccentricity does nothing
+        if f"runout_phase{i}" in kw and not kw.get(f"runout{i}", 0.0) > 0:
+            raise ValidationError(f"errors.runout_phase{i}", d[f"runout_phase{i}"],
+                                  f"has no effect without a runout{i} > 0")
     try:
         errs = GearErrors(**kw)
         errs.check(pair)
