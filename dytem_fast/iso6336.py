@@ -33,7 +33,8 @@ clause numbers below are those of the 2006 edition:
 * gear accuracy (ISO 1328-1:1995, clause 5.3, unrounded): single pitch deviation
   ``f_pt = [0.3 (m + 0.4 sqrt(d)) + 4] 2^((Q-5)/2)`` and profile form deviation
   ``f_falpha = [2.5 sqrt(m) + 0.17 sqrt(d) + 0.5] 2^((Q-5)/2)`` (um, m and d in mm), with f_pt
-  used for f_pb as ISO 6336-1 allows.
+  used for f_pb as ISO 6336-1 allows; K_v takes the larger of the pinion's and the gear's
+  values, as ISO 6336-1 asks.
 
 Units: the formula-level functions take ISO's units (mm, um, N/mm, N/(mm.um), kg/mm) and
 say so; :func:`iso_view` takes the SI objects of this package.
@@ -54,7 +55,7 @@ STEEL_MODULUS = 206e9  # Pa: E_st of ISO 6336-1 clause 9
 DEFAULT_C_M = 0.8  # theory-to-measurement correction (ISO 6336-1 clause 9)
 #: [iso] keys of a system file: name -> (unit, meaning)
 ISO_KEYS = {
-    "accuracy_grade": ("", "ISO 1328-1 accuracy grade Q (1-12) giving f_pb and f_falpha"),
+    "accuracy_grade": ("", "ISO 1328-1 grade Q (1-12) giving f_pb and f_falpha (the larger of pinion and gear)"),
     "f_pb": ("m", "transverse base pitch deviation (default from accuracy_grade)"),
     "f_falpha": ("m", "profile form deviation (default from accuracy_grade)"),
     "y_alpha": ("m", "running-in allowance of f_pb (default 0.075 f_pb, <= 3 um)"),
@@ -302,7 +303,10 @@ def iso_view(system) -> IsoView | None:
     m_red = system.mesh_mass / (pair.face_width * 1e3)
     n_e1 = resonance_speed(stiff.c_gamma_alpha, m_red, pair.z1)
     grade = opts.accuracy_grade if opts.accuracy_grade is not None else DEFAULT_GRADE
-    f_pt, f_fa = accuracy_deviations(grade, pair.module, pair.module * pair.z1)
+    # the larger of pinion's and gear's deviations (ISO 6336-1 for f_pb and f_falpha in
+    # K_v); with the same grade, those of the larger reference diameter
+    f_pt, f_fa = (max(v) for v in zip(*(accuracy_deviations(grade, pair.module, pair.module * z)
+                                        for z in (pair.z1, pair.z2))))
     f_pb = opts.f_pb if opts.f_pb is not None else f_pt
     f_falpha = opts.f_falpha if opts.f_falpha is not None else f_fa
     used_grade = None if opts.f_pb is not None and opts.f_falpha is not None else grade

@@ -320,3 +320,22 @@ def test_a_runout_phase_without_a_runout_is_an_error(tmp_path, table, key):
     with pytest.raises(ValidationError) as info:
         system(tmp_path, OWN_DYNAMICS + GEARS_3045 + "[gears.errors]\n" + table)
     assert info.value.key == key
+
+
+def test_iso_kv_takes_the_larger_deviations_of_pinion_and_gear(tmp_path):
+    """Review of issue 10: f_pb and f_falpha of K_v are the larger of the pinion's and the
+    gear's (ISO 6336-1 method B); from the accuracy grade they were the pinion's alone. By
+    hand, grade 6 (ISO 1328-1:1995, 2^((6-5)/2) = sqrt 2), m = 3 mm, the 45-tooth gear's
+    d = 135 mm: f_pt = [0.3 (3 + 0.4 sqrt 135) + 4] sqrt 2 = 8.90145 um, f_falpha =
+    [2.5 sqrt 3 + 0.17 sqrt 135 + 0.5] sqrt 2 = 9.62422 um (the pinion's, d = 90 mm: 8.53962,
+    9.11162); running-in 0.075 f; c' = 0.8 * 0.975 / (0.04723 + 0.15551/30 + 0.25791/45) =
+    13.41474 N/(mm.um) at F_t/b = 150 N*m / 45 mm / 20 mm = 166.667 N/mm; main resonance
+    K_v = 0.32 B_p + 0.34 B_f + 0.90 + 1 = 2.35570 (with the pinion's values 2.33410)."""
+    from dytem_fast.iso6336 import iso_view
+
+    view = iso_view(system(tmp_path, OWN_DYNAMICS + GEARS_3045))
+    assert (view.f_pb, view.f_falpha) == pytest.approx((8.90145e-6, 9.62422e-6), rel=1e-6)
+    c1, line_load = 0.8 * 0.975 / (0.04723 + 0.15551 / 30 + 0.25791 / 45), 150.0 / 0.045 / 20.0
+    b_p, b_f = c1 * 0.925 * 8.901448 / line_load, c1 * 0.925 * 9.624216 / line_load
+    assert float(view.kv([view.n_E1])[0]) == pytest.approx(0.32 * b_p + 0.34 * b_f + 1.9, rel=1e-6)
+    assert float(view.kv([view.n_E1])[0]) == pytest.approx(2.35570, abs=1e-5)
