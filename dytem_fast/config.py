@@ -511,6 +511,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
                 if k not in OVERRIDES:
                     raise ValidationError(f"{where}.set.{k}", case["set"][k],
                                           f"unknown parameter; known: {', '.join(sorted(OVERRIDES))}")
+            _check_both_and_one_agree(case["set"], f"{where}.set.")
             system = system.replace(**case["set"])
         name = str(case.get("name", case["system"]))
         if name in systems:

@@ -339,3 +339,19 @@ def test_iso_kv_takes_the_larger_deviations_of_pinion_and_gear(tmp_path):
     b_p, b_f = c1 * 0.925 * 8.901448 / line_load, c1 * 0.925 * 9.624216 / line_load
     assert float(view.kv([view.n_E1])[0]) == pytest.approx(0.32 * b_p + 0.34 * b_f + 1.9, rel=1e-6)
     assert float(view.kv([view.n_E1])[0]) == pytest.approx(2.35570, abs=1e-5)
+
+
+def test_a_sweep_set_for_both_and_one_that_disagree_is_an_error(tmp_path):
+    """Review of issue 10: the same rule in a sweep case's ``set`` (replace() kept the
+    last of the two)."""
+    from dytem_fast.config import load_sweep
+
+    path = tmp_path / "s.toml"
+    path.write_text('rpm = [6000]\n[[case]]\nsystem = "ozguven1991-C"\n'
+                    'set = { shaft_stiffness = 2e4, shaft_stiffness_pinion = 3e4 }\n')
+    with pytest.raises(ValidationError) as info:
+        load_sweep(path)
+    assert info.value.key == "case[0].set.shaft_stiffness_pinion"
+    path.write_text('rpm = [6000]\n[[case]]\nsystem = "ozguven1991-C"\n'
+                    'set = { shaft_stiffness = 2e4, shaft_stiffness_pinion = 2e4 }\n')
+    assert load_sweep(path).systems["ozguven1991-C"].shaft_stiffness_pinion == 2e4
