@@ -355,3 +355,13 @@ def test_a_sweep_set_for_both_and_one_that_disagree_is_an_error(tmp_path):
     path.write_text('rpm = [6000]\n[[case]]\nsystem = "ozguven1991-C"\n'
                     'set = { shaft_stiffness = 2e4, shaft_stiffness_pinion = 2e4 }\n')
     assert load_sweep(path).systems["ozguven1991-C"].shaft_stiffness_pinion == 2e4
+
+
+def test_unknown_gears_key_names_its_table_and_lists_every_known_key(tmp_path):
+    """The error names ``gears.<key>`` and lists the pair's, the bodies' and the sub-table
+    keys (before: the bare key, and a list without density, rim, web, modifications)."""
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, PRESET + GEARS_3045 + "densty = 7850\n")
+    assert info.value.key == "gears.densty"
+    for known in ("z1", "density", "rim_diameter1", "web_thickness2", "[gears.modifications]", "[gears.errors]"):
+        assert known in info.value.rule, known

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ValidationError
-from .geometry import GearPair
+from .geometry import FIELD_UNITS, GearPair
 from .ste import (GearErrors, Modifications, engagement_load_share, errors_from_mapping, loaded_ste,
                   modifications_from_mapping)
 from .stress import engagement_stress
@@ -132,6 +132,11 @@ def geometry_from_mapping(gears: dict, modifications: dict | None = None, errors
     from ..units import to_si
     from .bodies import BODY_KEYS, bodies_from_mapping
 
+    known = sorted(set(FIELD_UNITS) | set(BODY_KEYS)) + ["[gears.modifications]", "[gears.errors]"]
+    unknown = sorted(set(gears) - set(FIELD_UNITS) - set(BODY_KEYS))
+    if unknown:
+        raise ValidationError(f"gears.{unknown[0]}", gears[unknown[0]],
+                              f"unknown key of [gears]; known keys: {', '.join(known)}")
     body_values = {k: to_si(gears.pop(k), unit, f"gears.{k}") for k, unit in BODY_KEYS.items() if k in gears}
     pair = GearPair.from_mapping(gears)
     mods = modifications_from_mapping(modifications, pair) if modifications is not None else None
