@@ -284,3 +284,84 @@ def test_bad_body_iso_and_root_relief_values_name_their_key(tmp_path, extra, key
     with pytest.raises(ValidationError) as info:
         system(tmp_path, OWN_DYNAMICS + GEARS_3045 + extra)
     assert info.value.key == key
+
+
+@pytest.mark.parametrize("head", [PRESET, OWN_DYNAMICS], ids=["preset", "no-preset"])
+@pytest.mark.parametrize("extra, key", [
+    ('shaft_stiffness = "2e4 N*m/rad"\nshaft_stiffness_gear = "4e4 N*m/rad"\n', "shaft_stiffness_gear"),
+    ('bearing_damping = "1e3 N*s/m"\nbearing_damping_pinion = "2e3 N*s/m"\n', "bearing_damping_pinion"),
+    ('bearing_stiffness = "5e8 N/m"\nbearing_stiffness_gear = "6e8 N/m"\n', "bearing_stiffness_gear"),
+    ('tip_relief = "8 um"\ntip_relief_pinion = "5 um"\n', "tip_relief_pinion"),
+])
+def test_a_value_for_both_and_one_that_disagree_is_an_error(tmp_path, head, extra, key):
+    """Review of issue 10: ``shaft_stiffness`` (both shafts) beside ``shaft_stiffness_gear``
+    with another value silently kept whichever came last in the file (and tip_relief beside
+    tip_relief_pinion the pinion's); two values that disagree are an error naming the key.
+    Equal values, typed twice from the same drawing, are allowed."""
+    both, one = extra.splitlines()
+    text = "".join(line + "\n" for line in head.splitlines() if line.split(" =")[0] != both.split(" =")[0])
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, text + extra + GEARS_3045)
+    assert info.value.key == key
+    value = both.split("=", 1)[1]
+    same = system(tmp_path, text + both + "\n" + one.split("=")[0] + "=" + value + "\n" + GEARS_3045)
+    ref = system(tmp_path, text + both + "\n" + GEARS_3045)
+    assert same.describe() == ref.describe()
+    assert np.array_equal(same.mesh.static_te, ref.mesh.static_te)
+
+
+@pytest.mark.parametrize("table, key", [
+    ('runout_phase1 = "30 deg"\n', "errors.runout_phase1"),
+    ('runout2 = "0 um"\nrunout_phase2 = "30 deg"\n', "errors.runout_phase2"),
+])
+def test_a_runout_phase_without_a_runout_is_an_error(tmp_path, table, key):
+    """Review of issue 10: a runout phase with no (or zero) runout of that gear does nothing
+    and was accepted silently."""
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, OWN_DYNAMICS + GEARS_3045 + "[gears.errors]\n" + table)
+    assert info.value.key == key
+
+
+def test_iso_kv_takes_the_larger_deviations_of_pinion_and_gear(tmp_path):
+    """Review of issue 10: f_pb and f_falpha of K_v are the larger of the pinion's and the
+    gear's (ISO 6336-1 method B); from the accuracy grade they were the pinion's alone. By
+    hand, grade 6 (ISO 1328-1:1995, 2^((6-5)/2) = sqrt 2), m = 3 mm, the 45-tooth gear's
+    d = 135 mm: f_pt = [0.3 (3 + 0.4 sqrt 135) + 4] sqrt 2 = 8.90145 um, f_falpha =
+    [2.5 sqrt 3 + 0.17 sqrt 135 + 0.5] sqrt 2 = 9.62422 um (the pinion's, d = 90 mm: 8.53962,
+    9.11162); running-in 0.075 f; c' = 0.8 * 0.975 / (0.04723 + 0.15551/30 + 0.25791/45) =
+    13.41474 N/(mm.um) at F_t/b = 150 N*m / 45 mm / 20 mm = 166.667 N/mm; main resonance
+    K_v = 0.32 B_p + 0.34 B_f + 0.90 + 1 = 2.35570 (with the pinion's values 2.33410)."""
+    from dytem_fast.iso6336 import iso_view
+
+    view = iso_view(system(tmp_path, OWN_DYNAMICS + GEARS_3045))
+    assert (view.f_pb, view.f_falpha) == pytest.approx((8.90145e-6, 9.62422e-6), rel=1e-6)
+    c1, line_load = 0.8 * 0.975 / (0.04723 + 0.15551 / 30 + 0.25791 / 45), 150.0 / 0.045 / 20.0
+    b_p, b_f = c1 * 0.925 * 8.901448 / line_load, c1 * 0.925 * 9.624216 / line_load
+    assert float(view.kv([view.n_E1])[0]) == pytest.approx(0.32 * b_p + 0.34 * b_f + 1.9, rel=1e-6)
+    assert float(view.kv([view.n_E1])[0]) == pytest.approx(2.35570, abs=1e-5)
+
+
+def test_a_sweep_set_for_both_and_one_that_disagree_is_an_error(tmp_path):
+    """Review of issue 10: the same rule in a sweep case's ``set`` (replace() kept the
+    last of the two)."""
+    from dytem_fast.config import load_sweep
+
+    path = tmp_path / "s.toml"
+    path.write_text('rpm = [6000]\n[[case]]\nsystem = "ozguven1991-C"\n'
+                    'set = { shaft_stiffness = 2e4, shaft_stiffness_pinion = 3e4 }\n')
+    with pytest.raises(ValidationError) as info:
+        load_sweep(path)
+    assert info.value.key == "case[0].set.shaft_stiffness_pinion"
+    path.write_text('rpm = [6000]\n[[case]]\nsystem = "ozguven1991-C"\n'
+                    'set = { shaft_stiffness = 2e4, shaft_stiffness_pinion = 2e4 }\n')
+    assert load_sweep(path).systems["ozguven1991-C"].shaft_stiffness_pinion == 2e4
+
+
+def test_unknown_gears_key_names_its_table_and_lists_every_known_key(tmp_path):
+    """The error names ``gears.<key>`` and lists the pair's, the bodies' and the sub-table
+    keys (before: the bare key, and a list without density, rim, web, modifications)."""
+    with pytest.raises(ValidationError) as info:
+        system(tmp_path, PRESET + GEARS_3045 + "densty = 7850\n")
+    assert info.value.key == "gears.densty"
+    for known in ("z1", "density", "rim_diameter1", "web_thickness2", "[gears.modifications]", "[gears.errors]"):
+        assert known in info.value.rule, known
