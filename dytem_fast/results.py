@@ -101,7 +101,10 @@ def table_digest(table) -> tuple[str, dict]:
             vals = pc.fill_null(arr, "").to_pylist()
             h.update("\0".join(vals).encode("utf-8", "surrogatepass"))
         else:
-            filled = arr if not mask.any() else pc.fill_null(arr, pa.scalar(0, typ))
+            # a boolean column with nulls (``stable`` of continuation rows without an
+            # orbit) cannot take the scalar 0: fill it with False
+            fill = pa.scalar(False if pa.types.is_boolean(typ) else 0, typ)
+            filled = arr if not mask.any() else pc.fill_null(arr, fill)
             h.update(np.ascontiguousarray(filled.to_numpy(zero_copy_only=False)).tobytes())
         columns[name] = h.hexdigest()[:16]
         total.update(f"{name}={columns[name]};".encode())
@@ -247,6 +250,10 @@ def read_results(path: str | Path, *, verify: bool = True) -> pd.DataFrame:
     df.attrs["sweep"] = meta.get("sweep")
     df.attrs["settings"] = meta.get("settings", {})
     df.attrs["version"] = meta.get("version")
+    df.attrs["results_path"] = str(path)
+    for key in ("content_hash", "sweep_path"):  # provenance of figures (dytem_fast.plots)
+        if meta.get(key):
+            df.attrs[key] = meta[key]
     if "jump_speeds" in meta:  # continuation sweeps (dytem_fast.continuation)
         df.attrs["jump_speeds"] = meta["jump_speeds"]
     return df

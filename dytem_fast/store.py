@@ -1008,7 +1008,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             df = chunk_frame(grid, rows, red, status, cats)
             extra = {"content_hash": plan.content_hash, "run_key": plan.key, "chunk": i,
                      "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": n,
-                     **extra_meta}
+                     "sweep_path": str(spec.path), **extra_meta}
             path = staging / plan.part_name(i)
             write_atomic(to_table(df, spec.text, settings, extra), path)
             with lock:

@@ -231,7 +231,7 @@ def test_plot_draws_iso_kv_and_the_resonance_ratio_axis(tmp_path):
     from dytem_fast.presets import ozguven1991
 
     df = sweep({"C": ozguven1991("C")}, [6000.0, 9000.0, 12000.0], settle_cycles=5, record_cycles=2, threads=1)
-    axes = plot_dynamic_factors(df, x="resonance_ratio")
+    axes = plot_dynamic_factors(df, x="resonance_ratio").axes  # the Figure (issue 11)
     kv_lines = [ln for ln in axes[0].get_lines() if ln.get_linestyle() == "-."]
     assert len(kv_lines) == 1
     assert kv_lines[0].get_ydata() == pytest.approx(df["kv_iso"].to_numpy())
