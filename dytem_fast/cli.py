@@ -189,7 +189,7 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
     """Simulate one operating point and print its metrics."""
     from .config import load_system
     from .errors import ValidationError
-    from .kernel.pack import METRIC_UNITS
+    from .kernel.pack import METRIC_UNITS, Settings, check_rpm
     from .simulation import HISTORY_UNITS, simulate
 
     if output is not None and output.exists() and not force:
@@ -200,12 +200,15 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
                                   "file; choose another path, or --force to replace it")
 
     sys_ = load_system(system)
-    resp = simulate(sys_, rpm, method=method, model=model, start=start,
-                    settle_cycles=settle_cycles, record_cycles=record_cycles,
-                    points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
-                    substeps=substeps, history=output is not None or plot is not None)
+    options = dict(method=method, model=model, start=start, settle_cycles=settle_cycles,
+                   record_cycles=record_cycles, points_per_cycle=points_per_cycle,
+                   solver=solver, rtol=rtol, atol=atol, substeps=substeps)
+    Settings(**options)  # bad options: one error line before anything is printed
+    rpm = check_rpm(rpm)
+    # the heading comes first: a long point shows what runs (Ctrl-C stops it at once)
     typer.echo(f"{printable(sys_.name or system)} at {rpm:g} rev/min "
                f"(mesh frequency {sys_.mesh_frequency(rpm):.6g} Hz, W0 = {sys_.static_load:.6g} N)")
+    resp = simulate(sys_, rpm, **options, history=output is not None or plot is not None)
     for key, val in resp.metrics.items():
         if key == "message" and not val:
             continue

@@ -88,6 +88,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .interrupt import interruptible
 from .kernel import dopri5 as K
 from .kernel.pack import STATUS_MESSAGES, STATUS_NAMES, Settings
 
@@ -260,11 +261,11 @@ class PeriodMap:
         out = np.zeros(K.N_RED)
         h = np.zeros((0, K.N_HIST)) if hist is None else hist
         budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
-        status = K.run_point(self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
-                             int(n_settle), int(n_record), s.points_per_cycle,
-                             int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
-                             int(budget), int(s.locate_switches), int(s.breakpoints), out, h,
-                             K.NO_STOP)
+        status = interruptible(lambda stop: K.run_point(
+            self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
+            int(n_settle), int(n_record), s.points_per_cycle,
+            int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
+            int(budget), int(s.locate_switches), int(s.breakpoints), out, h, stop))
         return int(status), out
 
     def _count(self, out):

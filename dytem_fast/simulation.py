@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from .interrupt import interruptible
 from .kernel import dopri5 as K
 from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings,
                           check_quasi_static, check_rpm,
@@ -143,13 +144,13 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
     n_rec = settings.record_cycles * settings.points_per_cycle
     hist = np.zeros((n_rec if history else 0, K.N_HIST))
     red = np.zeros(K.N_RED)
-    status = K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
-                         settings.settle_cycles, settings.record_cycles,
-                         settings.points_per_cycle, int(settings.solver == "fixed"),
-                         settings.substeps, settings.rtol, settings.atol,
-                         settings.max_step / p[K.P_FMESH], settings.step_budget,
-                         int(settings.locate_switches), int(settings.breakpoints), red, hist,
-                         K.NO_STOP)
+    status = interruptible(lambda stop: K.run_point(
+        p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+        settings.settle_cycles, settings.record_cycles,
+        settings.points_per_cycle, int(settings.solver == "fixed"),
+        settings.substeps, settings.rtol, settings.atol,
+        settings.max_step / p[K.P_FMESH], settings.step_budget,
+        int(settings.locate_switches), int(settings.breakpoints), red, hist, stop))
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]

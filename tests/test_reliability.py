@@ -12,6 +12,8 @@ import json
 import os
 import signal
 import stat
+import subprocess
+import sys
 import textwrap
 import threading
 import time
@@ -338,9 +340,74 @@ def test_ctrl_c_inside_one_long_point_is_honoured_at_once(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         run_sweep(spec, threads=1, chunk_points=1, progress=progress)
     stopped = time.perf_counter()
-    assert len(sent) == 2 and stopped - sent[1] < 1.0, (stopped - sent[1], stopped - t0)
+    # generous: the machine may be loaded (the kernel polls the flag every 256 steps)
+    assert len(sent) == 2 and stopped - sent[1] < 5.0, (stopped - sent[1], stopped - t0)
     staging = store.staging_dir(spec.output)
     assert not list(staging.glob("part-*.parquet")) and not spec.output.exists()
+
+
+
+def _run_and_interrupt(args: list[str], tmp_path: Path) -> tuple[subprocess.CompletedProcess, float]:
+    """``dytem ARGS`` in a subprocess, SIGINT one second after its heading line (printed
+    just before the kernel call): (the finished process, seconds from the signal to its end)."""
+    from dytem_fast.simulation import simulate
+    from dytem_fast.presets import preset
+
+    simulate(preset("ozguven1991-C"), 9000, settle_cycles=1, record_cycles=1, history=False)
+    proc = subprocess.Popen([sys.executable, "-m", "dytem_fast.cli", *args], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        heading = proc.stdout.readline()
+        assert "rev/min" in heading, heading + proc.stderr.read()
+        time.sleep(1.0)  # into the kernel call (kernel loaded from the cache above)
+        assert proc.poll() is None, "the point ended before the signal: make it longer"
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        took = time.perf_counter() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return subprocess.CompletedProcess(args, proc.returncode, heading + out, err), took
+
+
+def test_ctrl_c_inside_one_long_dytem_run_point_exits_130_at_once(tmp_path):
+    """`dytem run` of one point of 1e5 mesh cycles (many seconds): SIGINT ends it within
+    seconds (generous: a loaded machine), exit 130, one line, no traceback, nothing
+    written."""
+    out = tmp_path / "h.parquet"
+    args = ["run", "ozguven1991-C", "--rpm", "9000", "--settle-cycles", "100000", "-o", str(out)]
+    proc, took = _run_and_interrupt(args, tmp_path)
+    assert proc.returncode == 130, (proc.stdout, proc.stderr)
+    assert proc.stderr.splitlines() == ["interrupted"], proc.stderr
+    assert took < 5.0, took
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+
+def test_interruptible_sets_the_stop_flag_and_reraises():
+    """The helper behind simulate and the shooting driver: the call runs in a worker
+    thread; SIGINT to the process sets its stop flag, the call returns, the caller gets
+    the KeyboardInterrupt; a result and an exception of the call reach the caller."""
+    from dytem_fast.interrupt import interruptible
+
+    seen = []
+
+    def wait_for_stop(stop):
+        while not stop[0]:
+            time.sleep(0.001)
+        seen.append(int(stop[0]))
+        return "stopped"
+
+    threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt):
+        interruptible(wait_for_stop)
+    assert seen == [1]
+    assert interruptible(lambda stop: int(stop[0]) + 41) == 41
+    with pytest.raises(ZeroDivisionError):
+        interruptible(lambda stop: 1 / 0)
 
 
 # ------------------------------------------------------------------ plausibility

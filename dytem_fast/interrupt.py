@@ -1,0 +1,60 @@
+"""Ctrl-C inside one long kernel call (issue 15).
+
+A kernel call that runs in the main thread holds off Python's SIGINT handler until it
+returns: Python runs signal handlers only between bytecodes, and one ``run_point`` of
+1e5 mesh cycles is a single call of many seconds. :func:`interruptible` runs the call in a
+worker thread instead (the kernels release the GIL: ``nogil=True``), waits for it in the
+main thread, where the KeyboardInterrupt does arrive, and on it sets the kernel's stop
+flag (int64[1], read every ``STOP_POLL`` steps: the point ends with status INTERRUPTED
+within milliseconds), joins the worker and re-raises. The result is the same call with
+the same arguments: bit-identical to a call in the main thread.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Callable, TypeVar
+
+import numpy as np
+
+T = TypeVar("T")
+
+#: how often the waiting main thread wakes (s); the wait is interruptible in any case,
+#: the timeout only bounds the latency on platforms where a lock wait is not
+_WAIT = 0.1
+
+
+def interruptible(call: Callable[[np.ndarray], T]) -> T:
+    """``call(stop)`` with a fresh stop flag, Ctrl-C honoured while it runs.
+
+    In the main thread the call runs in a daemon worker thread; a KeyboardInterrupt in
+    the wait sets ``stop[0] = 1``, waits for the worker to return (a second Ctrl-C does
+    not wait: the worker is a daemon and ends with the process) and re-raises. Outside
+    the main thread (sweeps' pools, Dask workers: no signal arrives there) it is a plain
+    call. An exception of the call is raised in the caller's thread."""
+    stop = np.zeros(1, np.int64)
+    if threading.current_thread() is not threading.main_thread():
+        return call(stop)
+    box: dict = {}
+    # an Event, not Thread.join: a join interrupted by Ctrl-C can leave the thread marked
+    # as stopped while it still runs (seen with CPython 3.11), so a second join would not wait
+    done = threading.Event()
+
+    def work():
+        try:
+            box["value"] = call(stop)
+        except BaseException as exc:  # handed to the caller's thread below
+            box["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name="dytem-kernel", daemon=True).start()
+    try:
+        while not done.wait(_WAIT):
+            pass
+    except KeyboardInterrupt:
+        stop[0] = 1
+        done.wait()
+        raise
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
