@@ -85,7 +85,7 @@ def test_each_system_parameter_changes_the_hash(base, field):
     so does the hash), and TL is fixed by TD R2 = TL R1 (another value is refused)."""
     system, spec, h = base
     if field == "teeth_gear":
-        changed = system.replace(teeth_gear=system.teeth_gear + 1)
+        changed = dataclasses.replace(system, teeth_gear=system.teeth_gear + 1)  # replace() refuses it
         g0, g1 = grid_of(spec), grid_of(_spec({"X": changed}))
         for a, b in ((g0.vparams, g1.vparams), (g0.vy0s, g1.vy0s), (g0.fmesh, g1.fmesh)):
             np.testing.assert_array_equal(a, b)
@@ -98,7 +98,13 @@ def test_each_system_parameter_changes_the_hash(base, field):
     value = getattr(system, field)
     if value is None:  # optional overrides (shaft dampings, constant mesh damping)
         value = 1.0
-    changed = system.replace(**{field: _nudge(value)})
+    if field in ("base_radius_pinion", "base_radius_gear", "teeth_pinion"):
+        # the system is built from its gears: replace() refuses a value that
+        # disagrees with them by more than 1e-9 (the nudge is at that bound, so refused
+        # or not by rounding); the hash must still see the field
+        changed = dataclasses.replace(system, **{field: _nudge(value)})
+    else:
+        changed = system.replace(**{field: _nudge(value)})
     assert _hash(_spec({"X": changed})) != h, field
 
 
