@@ -185,7 +185,7 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
         rtol: float = typer.Option(1e-6, help="Relative tolerance (adaptive)."),
         atol: float = typer.Option(1e-12, help="Absolute tolerance, SI units of the states."),
         substeps: int = typer.Option(8, help="Steps per output interval (fixed solver)."),
-        force: bool = typer.Option(False, "--force", help="Replace an existing -o file that dytem_fast did not write.")):
+        force: bool = typer.Option(False, "--force", help="Replace an existing -o or --plot file that dytem_fast did not write.")):
     """Simulate one operating point and print its metrics."""
     from .config import load_system
     from .errors import ValidationError
@@ -199,6 +199,9 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             raise ValidationError("output", str(output), "exists and is not a dytem_fast results "
                                   "file; choose another path, or --force to replace it")
 
+    from .ownership import check_replaceable, is_own_figure
+
+    check_replaceable(plot, "--plot", "a figure", is_own_figure, force)
     sys_ = load_system(system)
     options = dict(method=method, model=model, start=start, settle_cycles=settle_cycles,
                    record_cycles=record_cycles, points_per_cycle=points_per_cycle,
@@ -224,8 +227,10 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             write_results(hist, output, settings={"system": sys_.name, "rpm": rpm})
         typer.echo(f"history: {output} ({len(hist)} rows)")
     if plot is not None:
+        from .plots import save_figure
+
         ax = resp.plot()
-        ax.figure.savefig(plot, dpi=130)
+        save_figure(ax.figure, plot)
         typer.echo(f"figure: {plot}")
     if not resp.ok:
         raise typer.Exit(1)
@@ -433,7 +438,8 @@ def verify(results: Path = typer.Argument(..., help="Results file or dataset fol
 def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or gear TOML ([gears] table and static_load)."),
          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the table (.parquet or .csv)."),
          plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of stiffness, STE, load share and root stress."),
-         report: Optional[Path] = typer.Option(None, "--report", help="Write the stiffness comparison with ISO 6336-1 and the single-pair stiffness curve (.json).")):
+         report: Optional[Path] = typer.Option(None, "--report", help="Write the stiffness comparison with ISO 6336-1 and the single-pair stiffness curve (.json)."),
+         force: bool = typer.Option(False, "--force", help="Replace existing -o, --plot or --report files that dytem_fast did not write.")):
     """The mesh excitation: gear geometry summary, mean stiffness, STE peak-to-peak, and the
     potential-energy stiffness beside ISO 6336-1 method B (c'_th, c', c_gamma_alpha)."""
     import numpy as np
@@ -441,6 +447,14 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
     from .config import load_mesh_and_system
     from .iso6336 import mesh_report
 
+    from . import ownership as own
+
+    own.check_replaceable(output, "output", "a mesh table", own.is_own_mesh_table, force)
+    if output is not None and output.suffix == ".csv":
+        own.check_replaceable(output.with_name(output.stem + "_engagement.csv"), "output",
+                              "an engagement table", own.is_own_engagement_csv, force)
+    own.check_replaceable(plot, "--plot", "a figure", own.is_own_figure, force)
+    own.check_replaceable(report, "--report", "a stiffness report", own.is_own_report, force)
     table, system = load_mesh_and_system(source)
     if table.rebuild is not None and table.rebuild[0] == "from_geometry":
         pair = table.rebuild[1]["pair"]
@@ -479,10 +493,10 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
         table.write(output)
         typer.echo(f"table: {output}")
     if plot is not None:
-        from .plots import plot_mesh
+        from .plots import plot_mesh, save_figure
 
         axes = plot_mesh(table)
-        axes[0].figure.savefig(plot, dpi=130)
+        save_figure(axes[0].figure, plot)
         typer.echo(f"figure: {plot}")
 
 
@@ -518,14 +532,18 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Figure file (.png, .pdf, .svg); default beside the results."),
          title: Optional[str] = typer.Option(None, help="Figure title."),
          x: str = typer.Option("rpm", "--x", help="Speed axis: rpm (pinion speed) or resonance_ratio (ISO 6336-1 N = n1/n_E1)."),
-         kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors.")):
+         kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors."),
+         force: bool = typer.Option(False, "--force", help="Replace an existing figure file that dytem_fast did not write.")):
     """Dynamic factor against pinion speed (pinion and gear panels) with the ISO 6336-1
     K_v of the same points, or heat maps for a speed x parameter sweep."""
     from .plots import plot_results
     from .results import read_results
 
-    df = read_results(results)
+    from .ownership import check_replaceable, is_own_figure
+
     out = output or results.with_suffix(".png")
+    check_replaceable(out, "output", "a figure", is_own_figure, force)
+    df = read_results(results)
     plot_results(df, out, title=title, x=x, kv=kv)
     typer.echo(f"figure: {out}")
 

@@ -7,6 +7,8 @@ available, so the functions work on servers and in CI.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
@@ -223,6 +225,14 @@ def plot_heatmap(df: pd.DataFrame, param: str, ax=None, *, metric: str = "df_pin
     return ax
 
 
+def save_figure(fig, path) -> None:
+    """Save at 130 dpi with dytem_fast's creator mark in the file's metadata
+    (:mod:`dytem_fast.ownership`: the mark lets a later run replace the file)."""
+    from .ownership import figure_metadata
+
+    fig.savefig(path, dpi=130, metadata=figure_metadata(Path(path)))
+
+
 def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: str = "rpm",
                  kv: bool = True):
     """The natural figure of a result table: heat maps (pinion, gear) for a 2-D sweep of
@@ -234,7 +244,7 @@ def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: st
     if "branch" in df.columns:  # a continuation sweep (issue 7)
         axes = plot_branches(df, title=title)
         if path is not None:
-            axes[0].figure.savefig(path, dpi=130)
+            save_figure(axes[0].figure, path)
         return axes[0].figure
     varied = varied_columns(df)
     two_d = (len(varied) == 1 and df["system"].nunique() == 1 and df[varied[0]].nunique() > 6)
@@ -250,7 +260,7 @@ def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: st
         axes = plot_dynamic_factors(df, title=title, x=x, kv=kv)
         fig = axes[0].figure
     if path is not None:
-        fig.savefig(path, dpi=130)
+        save_figure(fig, path)
     return fig
 
 
