@@ -17,6 +17,16 @@ designs. Where they come from:
 * tip relief: amounts are of the order of the tooth deflection, 5-50 um at modules of
   2-10 mm (ISO/TR 6336-30 examples; Niemann-Winter §22.1.5), i.e. around 0.005 module;
   a relief of a tenth of the module removes most of the active flank;
+* root relief (linear or parabolic, as tip relief of either shape): the same bounds
+  as tip relief;
+* manufacturing errors (``[gears.errors]``): warnings above the tolerances of the
+  coarsest flank class of ISO 1328-1:2013 (class A = 11; d and m in mm, values in um):
+  single pitch f_pT = (0.001 d + 0.4 m + 5) sqrt(2)^(A-5), profile slope
+  f_HaT = (0.4 m + 0.001 d + 4) sqrt(2)^(A-5), runout F_rT = 0.9 F_pT with the total
+  pitch F_pT = (0.002 d + 0.55 sqrt(d) + 0.7 m + 12) sqrt(2)^(A-5); errors above a
+  tenth of the module (pitch, profile slope), and a runout above the bottom clearance of
+  the ISO 53 basic rack, 0.25 module (the eccentric tooth tips would hit the mating
+  root), are errors;
 * backlash: tens of micrometres to about a millimetre (DIN 3967 / ISO 21771 tolerance
   classes): 0.1 % of the centre distance is already generous;
 * bearings, shafts: rolling-bearing radial stiffnesses are 1e7-1e10 N/m, housings
@@ -62,6 +72,14 @@ SOFT_BOUNDS = {
 }
 #: tip relief: error above this share of the module, warning above the second
 TIP_RELIEF_MODULE_ERROR, TIP_RELIEF_MODULE_WARN = 0.1, 0.03
+#: root relief: the same shares of the module as tip relief
+ROOT_RELIEF_MODULE_ERROR, ROOT_RELIEF_MODULE_WARN = TIP_RELIEF_MODULE_ERROR, TIP_RELIEF_MODULE_WARN
+#: pitch errors and profile slope: error above this share of the module
+ERROR_MODULE_ERROR = 0.1
+#: runout: error above the bottom clearance of the ISO 53 basic rack (0.25 module)
+RUNOUT_MODULE_ERROR = 0.25
+#: ISO 1328-1:2013 flank tolerance class above which a manufacturing error warns
+ISO1328_COARSEST_CLASS = 11
 #: backlash: error above this share of the centre distance, warning above the second
 BACKLASH_CENTRE_ERROR, BACKLASH_CENTRE_WARN = 0.1, 0.01
 
@@ -106,12 +124,29 @@ def _pair(system):
 
 
 def _check_modifications(system) -> None:
-    """Tip relief amounts against the module (the tooth height is about 2.25 modules)."""
+    """Tip and root relief amounts against the module (the tooth height is about 2.25
+    modules), then the manufacturing errors (:func:`_check_errors`)."""
     pair = _pair(system)
-    mods = system.mesh.rebuild[1].get("modifications") if pair is not None else None
-    if pair is None or mods is None:
+    if pair is None:
+        return
+    _check_errors(system.mesh.rebuild[1].get("errors"), pair)
+    mods = system.mesh.rebuild[1].get("modifications")
+    if mods is None:
         return
     module = float(pair.module)
+    for gear in ("pinion", "gear"):
+        amount = getattr(getattr(mods, f"{gear}_root", None), "amount", None)
+        if amount is None:
+            continue
+        key = f"modifications.{gear}_root.amount"
+        if amount > ROOT_RELIEF_MODULE_ERROR * module:
+            raise ValidationError(key, amount, f"more than {ROOT_RELIEF_MODULE_ERROR:g} of the module "
+                                  f"({module:.4g} m; the tooth is about 2.25 modules high, reliefs are "
+                                  "of the order of 0.005 module); a bare number is metres: give a "
+                                  "unit, e.g. \"10 um\"")
+        if amount > ROOT_RELIEF_MODULE_WARN * module:
+            _warn(f"{key} = {amount:g} m is more than {ROOT_RELIEF_MODULE_WARN:g} of the module "
+                  f"({module:.4g} m): an unusually long relief")
     for gear in ("pinion", "gear"):
         relief = getattr(mods, gear, None) if not isinstance(mods, dict) else mods.get(gear)
         amount = getattr(relief, "amount", None)
@@ -125,6 +160,42 @@ def _check_modifications(system) -> None:
         if amount > TIP_RELIEF_MODULE_WARN * module:
             _warn(f"tip_relief_{gear} = {amount:g} m is more than {TIP_RELIEF_MODULE_WARN:g} of the "
                   f"module ({module:.4g} m): an unusually long relief")
+
+
+def iso1328_tolerances(module: float, diameter: float, grade: int = ISO1328_COARSEST_CLASS) -> dict:
+    """ISO 1328-1:2013 flank tolerances (m) of one gear of ``module`` and reference
+    ``diameter`` (m) in tolerance class ``grade``: single pitch ``f_p``, profile slope
+    ``f_Ha``, total pitch ``F_p`` and runout ``F_r`` (= 0.9 F_p)."""
+    m, d = module * 1e3, diameter * 1e3
+    step = math.sqrt(2.0) ** (grade - 5)
+    f_p = (0.001 * d + 0.4 * m + 5.0) * step
+    f_ha = (0.4 * m + 0.001 * d + 4.0) * step
+    big_f_p = (0.002 * d + 0.55 * math.sqrt(d) + 0.7 * m + 12.0) * step
+    return {"f_p": f_p * 1e-6, "f_Ha": f_ha * 1e-6, "F_p": big_f_p * 1e-6, "F_r": 0.9 * big_f_p * 1e-6}
+
+
+def _check_errors(errors, pair) -> None:
+    """Pitch errors, runout and profile slope of each gear against its module (errors)
+    and the coarsest ISO 1328-1 class (warnings); keys as in ``[gears.errors]``."""
+    if errors is None:
+        return
+    module = float(pair.module)
+    for i, z in ((1, pair.z1), (2, pair.z2)):
+        tol = iso1328_tolerances(module, module * z)
+        checks = ((f"pitch_error{i}", max((abs(e) for e in getattr(errors, f"pitch_error{i}")), default=0.0),
+                   ERROR_MODULE_ERROR, tol["f_p"], "single pitch"),
+                  (f"profile_slope{i}", abs(getattr(errors, f"profile_slope{i}")),
+                   ERROR_MODULE_ERROR, tol["f_Ha"], "profile slope"),
+                  (f"runout{i}", getattr(errors, f"runout{i}"), RUNOUT_MODULE_ERROR, tol["F_r"], "runout"))
+        for name, value, share, tolerance, what in checks:
+            key = f"errors.{name}"
+            if value > share * module:
+                raise ValidationError(key, value, f"largest magnitude {value:g} m is more than {share:g} of "
+                                      f"the module ({module:.4g} m): no gear is made so; a bare number "
+                                      "is metres: give a unit, e.g. \"10 um\"")
+            if value > tolerance:
+                _warn(f"{key}: {value:g} m is above the ISO 1328-1 {what} tolerance of the coarsest "
+                      f"class {ISO1328_COARSEST_CLASS} ({tolerance:.3g} m for gear {i})")
 
 
 def _unit(name: str) -> str:

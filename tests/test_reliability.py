@@ -438,6 +438,77 @@ def test_an_unusual_value_is_a_warning_line(tmp_path):
     assert len(warn) == 1 and "backlash" in warn[0] and "mm" in warn[0], res.stderr
 
 
+def _kubo_with(tmp_path: Path, tables: str) -> Path:
+    """The Table 1 pair (module 4 mm, z 25/25, d 100 mm) with extra [gears.*] tables."""
+    kubo = Path(__file__).parents[1].joinpath("sweeps", "kubo_gears.toml").read_text()
+    system = tmp_path / "sys.toml"
+    system.write_text(kubo + "\n" + textwrap.dedent(tables))
+    return system
+
+
+ROOT = """
+    [gears.modifications.pinion_root]
+    amount = "{amount}"
+    start_diameter = "96 mm"
+    shape = "{shape}"
+"""
+
+
+@pytest.mark.parametrize("tables, key", [
+    (ROOT.format(amount="1 mm", shape="linear"), "modifications.pinion_root.amount"),
+    (ROOT.format(amount="0.5 mm", shape="parabolic"), "modifications.pinion_root.amount"),
+    (ROOT.replace("pinion_root", "gear_root").format(amount="1 mm", shape="linear"),
+     "modifications.gear_root.amount"),
+    ("[gears.modifications.gear]\namount = \"0.5 mm\"\nstart_diameter = \"104 mm\"\n"
+     "shape = \"parabolic\"\n", "tip_relief_gear"),
+    ("[gears.errors]\npitch_error1 = " + str([0.0] * 24 + [0.001]) + "\n", "errors.pitch_error1"),
+    ("[gears.errors]\npitch_error2 = " + str([0.0] * 24 + [-0.001]) + "\n", "errors.pitch_error2"),
+    ("[gears.errors]\nrunout1 = \"1.2 mm\"\n", "errors.runout1"),
+    ("[gears.errors]\nprofile_slope2 = \"-0.5 mm\"\n", "errors.profile_slope2"),
+])
+def test_modification_and_error_amounts_far_outside_any_gear_are_errors(tmp_path, tables, key):
+    """Module 4 mm: reliefs above 0.4 mm, pitch errors and profile slopes above 0.4 mm,
+    a runout above the 1 mm bottom clearance are refused, naming the key (a bare number
+    is metres: 0.001 is a millimetre)."""
+    one_error_line(runner.invoke(app, ["modes", str(_kubo_with(tmp_path, tables))]), key, "module")
+
+
+@pytest.mark.parametrize("tables, key", [
+    (ROOT.format(amount="0.2 mm", shape="linear"), "modifications.pinion_root.amount"),
+    ("[gears.errors]\npitch_error1 = " + str([0.0] * 24 + [150e-6]) + "\n", "errors.pitch_error1"),
+    ("[gears.errors]\nrunout2 = \"0.3 mm\"\n", "errors.runout2"),
+    ("[gears.errors]\nprofile_slope1 = \"100 um\"\n", "errors.profile_slope1"),
+])
+def test_legal_but_implausible_modifications_and_errors_are_one_warning(tmp_path, tables, key):
+    """Above 0.03 module (reliefs) or the ISO 1328-1 class 11 tolerance (errors; for
+    m 4 mm, d 100 mm: f_p 49 um, f_Ha 45 um, F_r 148 um), below the error bounds."""
+    res = runner.invoke(app, ["modes", str(_kubo_with(tmp_path, tables))])
+    assert res.exit_code == 0, res.output
+    warn = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]
+    assert len(warn) == 1 and key in warn[0], res.stderr
+
+
+def test_usual_modifications_and_errors_give_no_word(tmp_path):
+    """Class-6-sized errors and a 20 um parabolic relief: no warning, no error."""
+    tables = ROOT.format(amount="20 um", shape="parabolic") + \
+        "[gears.errors]\npitch_error1 = " + str([0.0, 5e-6] * 12 + [0.0]) + \
+        "\nrunout1 = \"10 um\"\nprofile_slope2 = \"-5 um\"\n"
+    res = runner.invoke(app, ["modes", str(_kubo_with(tmp_path, tables))])
+    assert res.exit_code == 0 and "warning" not in res.stderr, res.output
+
+
+def test_iso1328_tolerances_by_hand():
+    """ISO 1328-1:2013 formulas, class 5 (step 1) and 11 (step 8), m 4 mm, d 100 mm."""
+    from dytem_fast.plausibility import iso1328_tolerances
+
+    t5 = iso1328_tolerances(4e-3, 0.1, grade=5)
+    assert t5["f_p"] == pytest.approx((0.1 + 1.6 + 5) * 1e-6)
+    assert t5["f_Ha"] == pytest.approx((1.6 + 0.1 + 4) * 1e-6)
+    assert t5["F_p"] == pytest.approx((0.2 + 0.55 * 10 + 2.8 + 12) * 1e-6)
+    assert t5["F_r"] == pytest.approx(0.9 * t5["F_p"])
+    assert iso1328_tolerances(4e-3, 0.1)["f_p"] == pytest.approx(8 * t5["f_p"])
+
+
 # -------------------------------------------------------------------- provenance
 def test_results_hold_their_provenance(tmp_path):
     (tmp_path / "sys.toml").write_text('preset = "ozguven1991-C"\nbearing_damping = 150.0\n')
