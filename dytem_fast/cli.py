@@ -199,9 +199,9 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             raise ValidationError("output", str(output), "exists and is not a dytem_fast results "
                                   "file; choose another path, or --force to replace it")
 
-    from .ownership import check_replaceable, is_own_figure
+    from .ownership import check_figure_output
 
-    check_replaceable(plot, "--plot", "a figure", is_own_figure, force)
+    check_figure_output(plot, "--plot", force)
     sys_ = load_system(system)
     options = dict(method=method, model=model, start=start, settle_cycles=settle_cycles,
                    record_cycles=record_cycles, points_per_cycle=points_per_cycle,
@@ -453,7 +453,7 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
     if output is not None and output.suffix == ".csv":
         own.check_replaceable(output.with_name(output.stem + "_engagement.csv"), "output",
                               "an engagement table", own.is_own_engagement_csv, force)
-    own.check_replaceable(plot, "--plot", "a figure", own.is_own_figure, force)
+    own.check_figure_output(plot, "--plot", force)
     own.check_replaceable(report, "--report", "a stiffness report", own.is_own_report, force)
     table, system = load_mesh_and_system(source)
     if table.rebuild is not None and table.rebuild[0] == "from_geometry":
@@ -539,10 +539,10 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
     from .plots import plot_results
     from .results import read_results
 
-    from .ownership import check_replaceable, is_own_figure
+    from .ownership import check_figure_output
 
     out = output or results.with_suffix(".png")
-    check_replaceable(out, "output", "a figure", is_own_figure, force)
+    check_figure_output(out, "output", force)
     df = read_results(results)
     plot_results(df, out, title=title, x=x, kv=kv)
     typer.echo(f"figure: {out}")

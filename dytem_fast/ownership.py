@@ -107,3 +107,24 @@ def check_replaceable(path: Path | None, key: str, what: str, is_ours: Callable[
     if not force and not is_ours(path):
         raise ValidationError(key, str(path), f"exists and is not {what} dytem_fast wrote; "
                               "choose another path, or --force to replace it")
+
+
+def figure_formats() -> dict:
+    """The figure file suffixes matplotlib writes (``.png`` -> its description)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return {f".{k}": v for k, v in FigureCanvasBase.get_supported_filetypes().items()}
+
+
+def check_figure_output(path: Path | None, key: str, force: bool) -> None:
+    """A figure path before any work: its suffix names a format matplotlib writes (else
+    matplotlib would fail after the run, or add ``.png`` to a name without a suffix and
+    so write a file other than the one checked here), and it replaces nothing that is
+    not ours (:func:`check_replaceable`)."""
+    if path is None:
+        return
+    formats = figure_formats()
+    if path.suffix.lower() not in formats:
+        raise ValidationError(key, str(path), "needs the suffix of a figure format: "
+                              + ", ".join(sorted(formats)))
+    check_replaceable(path, key, "a figure", is_own_figure, force)

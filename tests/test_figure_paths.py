@@ -138,3 +138,20 @@ def test_dytem_mesh_outputs_refuse_the_users_files_and_replace_their_own(tmp_pat
     assert runner.invoke(app, ["mesh", kubo, "-o", str(parquet)]).exit_code == 0
     assert ownership.is_own_mesh_table(parquet)
     assert runner.invoke(app, ["mesh", kubo, "-o", str(parquet)]).exit_code == 0
+
+
+@pytest.mark.parametrize("name", ["fig.xyz", "fig"])
+def test_a_figure_path_without_a_figure_suffix_is_refused_before_the_run(tmp_path, results_file, name):
+    """An unknown suffix failed in matplotlib after the run (exit 3); no suffix made
+    matplotlib write NAME.png, a file the overwrite check had not looked at."""
+    target = tmp_path / name
+    users = tmp_path / f"{name}.png"
+    users.write_text("the user's")
+    for args in (["run", "ozguven1991-C", "--rpm", "9000", "--settle-cycles", "2",
+                  "--record-cycles", "1", "--plot", str(target)],
+                 ["plot", str(results_file), "-o", str(target)]):
+        res = runner.invoke(app, args)
+        one_error_line(res, name, ".png", ".svg")
+        assert res.stdout == ""  # refused before the run
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{name}.png"]
+    assert users.read_text() == "the user's"
