@@ -192,6 +192,8 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
     from .kernel.pack import METRIC_UNITS, Settings, check_rpm
     from .simulation import HISTORY_UNITS, simulate
 
+    if output is not None and output.suffix not in (".parquet", ".csv"):  # before the run
+        raise ValidationError("output", str(output), "the history is written as a .parquet or .csv file")
     if output is not None and output.exists() and not force:
         from .store import _is_results_file
 

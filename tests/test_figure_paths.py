@@ -155,3 +155,11 @@ def test_a_figure_path_without_a_figure_suffix_is_refused_before_the_run(tmp_pat
         assert res.stdout == ""  # refused before the run
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{name}.png"]
     assert users.read_text() == "the user's"
+
+
+def test_dytem_run_history_suffix_is_checked_before_the_run(tmp_path):
+    """-o without .parquet/.csv was refused only after the point had run."""
+    res = runner.invoke(app, ["run", "ozguven1991-C", "--rpm", "9000", "--settle-cycles", "2",
+                              "--record-cycles", "1", "-o", str(tmp_path / "hist.txt")])
+    one_error_line(res, "output", "hist.txt", ".parquet")
+    assert res.stdout == "" and list(tmp_path.iterdir()) == []
