@@ -545,9 +545,25 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
 
     out = output or results.with_suffix(".png")
     check_figure_output(out, "output", force)
-    df = read_results(results)
+    df = _sweep_table(read_results(results), results)
     plot_results(df, out, title=title, x=x, kv=kv)
     typer.echo(f"figure: {out}")
+
+
+#: the columns `dytem plot` and `dytem peaks` read from a sweep's table
+SWEEP_COLUMNS = ("system", "rpm", "df_pinion", "df_gear")
+
+
+def _sweep_table(df, path: Path):
+    """The table of a sweep, or one error line (a history of `dytem run -o`, a mesh
+    table or another Parquet file: it used to end in a KeyError, exit 3)."""
+    from .errors import ValidationError
+
+    missing = [c for c in SWEEP_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValidationError("results", str(path), f"is not the table of a dytem sweep (no column "
+                              f"{', '.join(missing)})")
+    return df
 
 
 # ----------------------------------------------------------------------- peaks
@@ -563,7 +579,7 @@ def peaks(results: Path = typer.Argument(..., help="Results file or dataset fold
     from .results import read_results
     from .summary import peaks as find_peaks
 
-    df = read_results(results)
+    df = _sweep_table(read_results(results), results)
     table = find_peaks(df, rpm_min=rpm_min, rpm_max=rpm_max)
     units = df.attrs.get("units", {})
     fmt = {c: ("{:.0f}".format if c.endswith("_rpm") or c == "n_E1" else "{:.4g}".format)

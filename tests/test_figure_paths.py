@@ -163,3 +163,18 @@ def test_dytem_run_history_suffix_is_checked_before_the_run(tmp_path):
                               "--record-cycles", "1", "-o", str(tmp_path / "hist.txt")])
     one_error_line(res, "output", "hist.txt", ".parquet")
     assert res.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["plot", "peaks"])
+def test_plot_and_peaks_of_a_table_that_is_not_a_sweeps_are_one_error_line(tmp_path, command):
+    """A plain Parquet file and a `dytem run -o` history ended in KeyError (exit 3)."""
+    import pandas as pd
+
+    plain = tmp_path / "plain.parquet"
+    pd.DataFrame({"a": [1.0, 2.0]}).to_parquet(plain)
+    hist = tmp_path / "hist.parquet"
+    assert runner.invoke(app, ["run", "ozguven1991-C", "--rpm", "9000", "--settle-cycles", "2",
+                               "--record-cycles", "1", "-o", str(hist)]).exit_code == 0
+    for path in (plain, hist):
+        one_error_line(runner.invoke(app, [command, str(path)]), "results", path.name, "rpm")
+    assert not (tmp_path / "plain.png").exists() and not (tmp_path / "hist.png").exists()
