@@ -6,11 +6,12 @@ returns: Python runs signal handlers only between bytecodes, and one ``run_point
 worker thread instead (the kernels release the GIL: ``nogil=True``), waits for it in the
 main thread, where the KeyboardInterrupt does arrive, and on it sets the kernel's stop
 flag (int64[1], read every ``STOP_POLL`` steps: the point ends with status INTERRUPTED
-within milliseconds), joins the worker and re-raises. The result is the same call with
+within milliseconds), waits for the call to return and re-raises. The result is the same call with
 the same arguments: bit-identical to a call in the main thread.
 """
 from __future__ import annotations
 
+import queue
 import threading
 from typing import Callable, TypeVar
 
@@ -22,12 +23,37 @@ T = TypeVar("T")
 #: the timeout only bounds the latency on platforms where a lock wait is not
 _WAIT = 0.1
 
+#: one long-lived worker thread (a thread per call cost 120 us: a third of a short
+#: point of simulate(), and the shooting solver makes many short kernel calls)
+_jobs: queue.SimpleQueue = queue.SimpleQueue()
+_worker: threading.Thread | None = None
+_worker_lock = threading.Lock()
+
+
+def _serve() -> None:
+    while True:
+        call, stop, box, done = _jobs.get()
+        try:
+            box["value"] = call(stop)
+        except BaseException as exc:  # handed to the caller's thread
+            box["error"] = exc
+        finally:
+            done.set()
+
+
+def _ensure_worker() -> None:
+    global _worker
+    with _worker_lock:
+        if _worker is None or not _worker.is_alive():
+            _worker = threading.Thread(target=_serve, name="dytem-kernel", daemon=True)
+            _worker.start()
+
 
 def interruptible(call: Callable[[np.ndarray], T]) -> T:
     """``call(stop)`` with a fresh stop flag, Ctrl-C honoured while it runs.
 
     In the main thread the call runs in a daemon worker thread; a KeyboardInterrupt in
-    the wait sets ``stop[0] = 1``, waits for the worker to return (a second Ctrl-C does
+    the wait sets ``stop[0] = 1``, waits for the call to return (a second Ctrl-C does
     not wait: the worker is a daemon and ends with the process) and re-raises. Outside
     the main thread (sweeps' pools, Dask workers: no signal arrives there) it is a plain
     call. An exception of the call is raised in the caller's thread."""
@@ -38,16 +64,8 @@ def interruptible(call: Callable[[np.ndarray], T]) -> T:
     # an Event, not Thread.join: a join interrupted by Ctrl-C can leave the thread marked
     # as stopped while it still runs (seen with CPython 3.11), so a second join would not wait
     done = threading.Event()
-
-    def work():
-        try:
-            box["value"] = call(stop)
-        except BaseException as exc:  # handed to the caller's thread below
-            box["error"] = exc
-        finally:
-            done.set()
-
-    threading.Thread(target=work, name="dytem-kernel", daemon=True).start()
+    _ensure_worker()
+    _jobs.put((call, stop, box, done))
     try:
         while not done.wait(_WAIT):
             pass
