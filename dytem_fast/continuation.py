@@ -318,20 +318,31 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
     return [found[i] for i in idx if i in found]
 
 
-def _parallel(fn, items: list, threads: int) -> list:
+def _parallel(fn, items: list, threads: int, stop: threading.Event | None = None) -> list:
     """[fn(item, fd_pool) for item in items] on ``threads`` threads. Items (branches) run
     concurrently, and the finite-difference runs of their Jacobians go to a shared pool
     of ``threads`` threads, so the cores do not idle when fewer branches than threads are
     left (the costliest line of a sweep would otherwise set its wall time). Every result
-    is a deterministic function of its item: the thread count changes no number."""
+    is a deterministic function of its item: the thread count changes no number.
+
+    Ctrl-C (KeyboardInterrupt in the waiting main thread) sets ``stop``, which the
+    branches read before each point, so they end at their next point instead of running
+    to the end of the sweep before the pool's shutdown returns (issue 15)."""
     if not items:
         return []
     fd_pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
     try:
         if threads == 1 or len(items) == 1:
             return [fn(item, fd_pool) for item in items]
-        with ThreadPoolExecutor(max_workers=min(threads, len(items))) as pool:
+        pool = ThreadPoolExecutor(max_workers=min(threads, len(items)))
+        try:
             return list(pool.map(lambda item: fn(item, fd_pool), items))
+        except KeyboardInterrupt:
+            if stop is not None:
+                stop.set()
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     finally:
         if fd_pool is not None:
             fd_pool.shutdown()
@@ -420,13 +431,16 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
             if progress:
                 progress(done[0], total)
 
+    if stop is None:  # Ctrl-C on several threads sets it (_parallel): the branches end
+        stop = threading.Event()
+
     def work(t, pool):
         d, rows = tasks[t]
         return _branch(grid, rows, d, run_set, opts, stop, tick, pool)
 
     if progress:
         progress(0, total)
-    results = dict(zip(order, _parallel(work, order, threads)))
+    results = dict(zip(order, _parallel(work, order, threads, stop)))
     segs = [[(tasks[t][1], results[t]) for t in range(b * n_seg, (b + 1) * n_seg)]
             for b in range(len(branches))]
 
@@ -437,7 +451,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     jumps_raw: list[dict] = []
     redone = 0
     if n_seg > 1:
-        joined = _parallel(join, list(range(len(branches))), threads)
+        joined = _parallel(join, list(range(len(branches))), threads, stop)
     else:
         joined = [(seg[0][1][0], seg[0][1][1], 0) for seg in segs]
     for res in joined:

@@ -410,6 +410,31 @@ def test_interruptible_sets_the_stop_flag_and_reraises():
         interruptible(lambda stop: 1 / 0)
 
 
+
+def test_ctrl_c_in_a_continuation_sweep_on_two_threads_ends_at_the_next_point():
+    """A sweep by shooting on 2 threads runs its branches in a pool: Ctrl-C used to wait
+    for every branch to reach the end of the sweep (the pool's shutdown). 12000 speeds
+    (the whole sweep: about 9 s on 2 loaded cores); SIGINT half a second after the first point
+    ends it within seconds (generous: a loaded machine)."""
+    from dytem_fast.continuation import continuation_sweep
+    from dytem_fast.presets import preset
+
+    sent = []
+
+    def progress(done, total):
+        if done == 1 and not sent:
+            sent.append(time.perf_counter())
+            threading.Timer(0.5, lambda: (sent.append(time.perf_counter()),
+                                          os.kill(os.getpid(), signal.SIGINT))).start()
+
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        continuation_sweep({"C": preset("ozguven1991-C")}, np.linspace(6000, 14000, 12000), threads=2,
+                           settle_cycles=100, record_cycles=5, progress=progress)
+    stopped = time.perf_counter()
+    assert len(sent) == 2 and stopped - sent[1] < 5.0, (stopped - sent[1], stopped - t0)
+
+
 # ------------------------------------------------------------------ plausibility
 @pytest.mark.parametrize("override, key", [
     ("teeth_pinion = 1000000000000000000", "teeth_pinion"),
