@@ -186,13 +186,15 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
         rtol: float = typer.Option(1e-6, help="Relative tolerance (adaptive)."),
         atol: float = typer.Option(1e-12, help="Absolute tolerance, SI units of the states."),
         substeps: int = typer.Option(8, help="Steps per output interval (fixed solver)."),
-        force: bool = typer.Option(False, "--force", help="Replace an existing -o file that dytem_fast did not write.")):
+        force: bool = typer.Option(False, "--force", help="Replace an existing -o or --plot file that dytem_fast did not write.")):
     """Simulate one operating point and print its metrics."""
     from .config import load_system
     from .errors import ValidationError
-    from .kernel.pack import METRIC_UNITS, order_units
+    from .kernel.pack import METRIC_UNITS, Settings, check_rpm, order_units
     from .simulation import HISTORY_UNITS, simulate
 
+    if output is not None and output.suffix not in (".parquet", ".csv"):  # before the run
+        raise ValidationError("output", str(output), "the history is written as a .parquet or .csv file")
     if output is not None and output.exists() and not force:
         from .store import _is_results_file
 
@@ -200,14 +202,20 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             raise ValidationError("output", str(output), "exists and is not a dytem_fast results "
                                   "file; choose another path, or --force to replace it")
 
+    from .ownership import check_figure_output
+
+    check_figure_output(plot, "--plot", force)
     sys_ = load_system(system)
-    resp = simulate(sys_, rpm, method=method, model=model, start=start,
-                    settle_cycles=settle_cycles, record_cycles=record_cycles,
-                    points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
-                    substeps=substeps, history=output is not None or plot is not None)
-    units = {**METRIC_UNITS, **order_units(resp.settings.orders)}
+    options = dict(method=method, model=model, start=start, settle_cycles=settle_cycles,
+                   record_cycles=record_cycles, points_per_cycle=points_per_cycle,
+                   solver=solver, rtol=rtol, atol=atol, substeps=substeps)
+    Settings(**options)  # bad options: one error line before anything is printed
+    rpm = check_rpm(rpm)
+    # the heading comes first: a long point shows what runs (Ctrl-C stops it at once)
     typer.echo(f"{printable(sys_.name or system)} at {rpm:g} rev/min "
                f"(mesh frequency {sys_.mesh_frequency(rpm):.6g} Hz, W0 = {sys_.static_load:.6g} N)")
+    resp = simulate(sys_, rpm, **options, history=output is not None or plot is not None)
+    units = {**METRIC_UNITS, **order_units(resp.settings.orders)}
     for key, val in resp.metrics.items():
         if key == "message" and not val:
             continue
@@ -434,7 +442,8 @@ def verify(results: Path = typer.Argument(..., help="Results file or dataset fol
 def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or gear TOML ([gears] table and static_load)."),
          output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the table (.parquet or .csv)."),
          plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of stiffness, STE, load share and root stress."),
-         report: Optional[Path] = typer.Option(None, "--report", help="Write the stiffness comparison with ISO 6336-1 and the single-pair stiffness curve (.json).")):
+         report: Optional[Path] = typer.Option(None, "--report", help="Write the stiffness comparison with ISO 6336-1 and the single-pair stiffness curve (.json)."),
+         force: bool = typer.Option(False, "--force", help="Replace existing -o, --plot or --report files that dytem_fast did not write.")):
     """The mesh excitation: gear geometry summary, mean stiffness, STE peak-to-peak, and the
     potential-energy stiffness beside ISO 6336-1 method B (c'_th, c', c_gamma_alpha)."""
     import numpy as np
@@ -442,6 +451,14 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
     from .config import load_mesh_and_system
     from .iso6336 import mesh_report
 
+    from . import ownership as own
+
+    own.check_replaceable(output, "output", "a mesh table", own.is_own_mesh_table, force)
+    if output is not None and output.suffix == ".csv":
+        own.check_replaceable(output.with_name(output.stem + "_engagement.csv"), "output",
+                              "an engagement table", own.is_own_engagement_csv, force)
+    own.check_figure_output(plot, "--plot", force)
+    own.check_replaceable(report, "--report", "a stiffness report", own.is_own_report, force)
     table, system = load_mesh_and_system(source)
     if table.rebuild is not None and table.rebuild[0] == "from_geometry":
         pair = table.rebuild[1]["pair"]
@@ -480,9 +497,7 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
         table.write(output)
         typer.echo(f"table: {output}")
     if plot is not None:
-        from .plots import plot_mesh
-
-        from .plots import provenance, save_figure
+        from .plots import plot_mesh, provenance, save_figure
 
         save_figure(plot_mesh(table, title=f"Mesh excitation of {source}: {table.source}"), plot,
                     provenance(system=source))
@@ -526,15 +541,19 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
          kind: str = typer.Option("auto", "--kind", help="auto, factors, heatmap, branches, orders (order amplitudes against speed) or waterfall (order spectrum of each speed)."),
          signal: str = typer.Option("dte", "--signal", help="Orders and waterfall: dte (µm) or force (mesh force, N)."),
          orders: Optional[str] = typer.Option(None, "--orders", help="Orders: the mesh orders drawn, e.g. 0.5,1,2,3 (default)."),
-         critical: Optional[str] = typer.Option(None, "--critical", help="Preset or system file: mark its Campbell critical speeds (orders 1, 2, 3; modes with >= 5 % mesh energy).")):
+         critical: Optional[str] = typer.Option(None, "--critical", help="Preset or system file: mark its Campbell critical speeds (orders 1, 2, 3; modes with >= 5 % mesh energy)."),
+         force: bool = typer.Option(False, "--force", help="Replace an existing figure file that dytem_fast did not write.")):
     """Dynamic factor against pinion speed (pinion and gear panels) with the ISO 6336-1
     K_v of the same points, heat maps for a speed x parameter sweep, the branches of a
     continuation sweep, or the DTE / mesh-force order amplitudes (--kind)."""
     from .plots import plot_results
     from .results import read_results
 
-    df = read_results(results)
+    from .ownership import check_figure_output
+
     out = output or results.with_suffix(".png")
+    check_figure_output(out, "output", force)
+    df = _sweep_table(read_results(results), results)
     crossings = None
     if critical is not None:
         from .campbell import campbell
@@ -563,6 +582,22 @@ def _orders(text: str | None):
     return vals
 
 
+#: the columns `dytem plot` and `dytem peaks` read from a sweep's table
+SWEEP_COLUMNS = ("system", "rpm", "df_pinion", "df_gear")
+
+
+def _sweep_table(df, path: Path):
+    """The table of a sweep, or one error line (a history of `dytem run -o`, a mesh
+    table or another Parquet file: it used to end in a KeyError, exit 3)."""
+    from .errors import ValidationError
+
+    missing = [c for c in SWEEP_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValidationError("results", str(path), f"is not the table of a dytem sweep (no column "
+                              f"{', '.join(missing)})")
+    return df
+
+
 # -------------------------------------------------------------------- campbell
 @app.command()
 @_guard
@@ -571,7 +606,8 @@ def campbell(system: str = typer.Argument(..., help="Preset name or system TOML 
              rpm_min: float = typer.Option(0.0, help="Lowest pinion speed (rev/min)."),
              rpm_max: Optional[float] = typer.Option(None, help="Highest pinion speed (rev/min); default 1.25 x the order-1 critical speed of the mesh mode."),
              plot: Optional[Path] = typer.Option(None, "--plot", help="Write the Campbell diagram (.png, .pdf, .svg)."),
-             output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the crossings (.csv).")):
+             output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the crossings (.csv)."),
+             force: bool = typer.Option(False, "--force", help="Replace an existing --plot file that dytem_fast did not write.")):
     """Campbell (interference) diagram: the natural frequencies (at the mean mesh
     stiffness, and the band between single- and double-contact stiffness) against pinion
     speed, the mesh-order lines, and their crossings listed as critical speeds."""
@@ -579,6 +615,9 @@ def campbell(system: str = typer.Argument(..., help="Preset name or system TOML 
     from .config import load_system
     from .errors import ValidationError
 
+    from .ownership import check_figure_output
+
+    check_figure_output(plot, "--plot", force)
     sys_ = load_system(system)
     c = compute(sys_, _orders(orders), None if rpm_max is None else (rpm_min, rpm_max))
     k_lo, k_mean, k_hi = contact_stiffness(sys_)
@@ -617,7 +656,7 @@ def peaks(results: Path = typer.Argument(..., help="Results file or dataset fold
     from .results import read_results
     from .summary import peaks as find_peaks
 
-    df = read_results(results)
+    df = _sweep_table(read_results(results), results)
     table = find_peaks(df, rpm_min=rpm_min, rpm_max=rpm_max)
     units = df.attrs.get("units", {})
     fmt = {c: ("{:.0f}".format if c.endswith("_rpm") or c == "n_E1" else "{:.4g}".format)

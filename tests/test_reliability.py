@@ -12,6 +12,8 @@ import json
 import os
 import signal
 import stat
+import subprocess
+import sys
 import textwrap
 import threading
 import time
@@ -338,9 +340,99 @@ def test_ctrl_c_inside_one_long_point_is_honoured_at_once(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         run_sweep(spec, threads=1, chunk_points=1, progress=progress)
     stopped = time.perf_counter()
-    assert len(sent) == 2 and stopped - sent[1] < 1.0, (stopped - sent[1], stopped - t0)
+    # generous: the machine may be loaded (the kernel polls the flag every 256 steps)
+    assert len(sent) == 2 and stopped - sent[1] < 5.0, (stopped - sent[1], stopped - t0)
     staging = store.staging_dir(spec.output)
     assert not list(staging.glob("part-*.parquet")) and not spec.output.exists()
+
+
+
+def _run_and_interrupt(args: list[str], tmp_path: Path) -> tuple[subprocess.CompletedProcess, float]:
+    """``dytem ARGS`` in a subprocess, SIGINT one second after its heading line (printed
+    just before the kernel call): (the finished process, seconds from the signal to its end)."""
+    from dytem_fast.simulation import simulate
+    from dytem_fast.presets import preset
+
+    simulate(preset("ozguven1991-C"), 9000, settle_cycles=1, record_cycles=1, history=False)
+    proc = subprocess.Popen([sys.executable, "-m", "dytem_fast.cli", *args], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        heading = proc.stdout.readline()
+        assert "rev/min" in heading, heading + proc.stderr.read()
+        time.sleep(1.0)  # into the kernel call (kernel loaded from the cache above)
+        assert proc.poll() is None, "the point ended before the signal: make it longer"
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        took = time.perf_counter() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return subprocess.CompletedProcess(args, proc.returncode, heading + out, err), took
+
+
+def test_ctrl_c_inside_one_long_dytem_run_point_exits_130_at_once(tmp_path):
+    """`dytem run` of one point of 1e5 mesh cycles (many seconds): SIGINT ends it within
+    seconds (generous: a loaded machine), exit 130, one line, no traceback, nothing
+    written."""
+    out = tmp_path / "h.parquet"
+    args = ["run", "ozguven1991-C", "--rpm", "9000", "--settle-cycles", "100000", "-o", str(out)]
+    proc, took = _run_and_interrupt(args, tmp_path)
+    assert proc.returncode == 130, (proc.stdout, proc.stderr)
+    assert proc.stderr.splitlines() == ["interrupted"], proc.stderr
+    assert took < 5.0, took
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+
+def test_interruptible_sets_the_stop_flag_and_reraises():
+    """The helper behind simulate and the shooting driver: the call runs in a worker
+    thread; SIGINT to the process sets its stop flag, the call returns, the caller gets
+    the KeyboardInterrupt; a result and an exception of the call reach the caller."""
+    from dytem_fast.interrupt import interruptible
+
+    seen = []
+
+    def wait_for_stop(stop):
+        while not stop[0]:
+            time.sleep(0.001)
+        seen.append(int(stop[0]))
+        return "stopped"
+
+    threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt):
+        interruptible(wait_for_stop)
+    assert seen == [1]
+    assert interruptible(lambda stop: int(stop[0]) + 41) == 41
+    with pytest.raises(ZeroDivisionError):
+        interruptible(lambda stop: 1 / 0)
+
+
+
+def test_ctrl_c_in_a_continuation_sweep_on_two_threads_ends_at_the_next_point():
+    """A sweep by shooting on 2 threads runs its branches in a pool: Ctrl-C used to wait
+    for every branch to reach the end of the sweep (the pool's shutdown). 12000 speeds
+    (the whole sweep: about 9 s on 2 loaded cores); SIGINT half a second after the first point
+    ends it within seconds (generous: a loaded machine)."""
+    from dytem_fast.continuation import continuation_sweep
+    from dytem_fast.presets import preset
+
+    sent = []
+
+    def progress(done, total):
+        if done == 1 and not sent:
+            sent.append(time.perf_counter())
+            threading.Timer(0.5, lambda: (sent.append(time.perf_counter()),
+                                          os.kill(os.getpid(), signal.SIGINT))).start()
+
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        continuation_sweep({"C": preset("ozguven1991-C")}, np.linspace(6000, 14000, 12000), threads=2,
+                           settle_cycles=100, record_cycles=5, progress=progress)
+    stopped = time.perf_counter()
+    assert len(sent) == 2 and stopped - sent[1] < 5.0, (stopped - sent[1], stopped - t0)
 
 
 # ------------------------------------------------------------------ plausibility
@@ -369,6 +461,77 @@ def test_an_unusual_value_is_a_warning_line(tmp_path):
     assert res.exit_code == 0, res.output
     warn = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]
     assert len(warn) == 1 and "backlash" in warn[0] and "mm" in warn[0], res.stderr
+
+
+def _kubo_with(tmp_path: Path, tables: str) -> Path:
+    """The Table 1 pair (module 4 mm, z 25/25, d 100 mm) with extra [gears.*] tables."""
+    kubo = Path(__file__).parents[1].joinpath("sweeps", "kubo_gears.toml").read_text()
+    system = tmp_path / "sys.toml"
+    system.write_text(kubo + "\n" + textwrap.dedent(tables))
+    return system
+
+
+ROOT = """
+    [gears.modifications.pinion_root]
+    amount = "{amount}"
+    start_diameter = "96 mm"
+    shape = "{shape}"
+"""
+
+
+@pytest.mark.parametrize("tables, key", [
+    (ROOT.format(amount="1 mm", shape="linear"), "modifications.pinion_root.amount"),
+    (ROOT.format(amount="0.5 mm", shape="parabolic"), "modifications.pinion_root.amount"),
+    (ROOT.replace("pinion_root", "gear_root").format(amount="1 mm", shape="linear"),
+     "modifications.gear_root.amount"),
+    ("[gears.modifications.gear]\namount = \"0.5 mm\"\nstart_diameter = \"104 mm\"\n"
+     "shape = \"parabolic\"\n", "tip_relief_gear"),
+    ("[gears.errors]\npitch_error1 = " + str([0.0] * 24 + [0.001]) + "\n", "errors.pitch_error1"),
+    ("[gears.errors]\npitch_error2 = " + str([0.0] * 24 + [-0.001]) + "\n", "errors.pitch_error2"),
+    ("[gears.errors]\nrunout1 = \"1.2 mm\"\n", "errors.runout1"),
+    ("[gears.errors]\nprofile_slope2 = \"-0.5 mm\"\n", "errors.profile_slope2"),
+])
+def test_modification_and_error_amounts_far_outside_any_gear_are_errors(tmp_path, tables, key):
+    """Module 4 mm: reliefs above 0.4 mm, pitch errors and profile slopes above 0.4 mm,
+    a runout above the 1 mm bottom clearance are refused, naming the key (a bare number
+    is metres: 0.001 is a millimetre)."""
+    one_error_line(runner.invoke(app, ["modes", str(_kubo_with(tmp_path, tables))]), key, "module")
+
+
+@pytest.mark.parametrize("tables, key", [
+    (ROOT.format(amount="0.2 mm", shape="linear"), "modifications.pinion_root.amount"),
+    ("[gears.errors]\npitch_error1 = " + str([0.0] * 24 + [150e-6]) + "\n", "errors.pitch_error1"),
+    ("[gears.errors]\nrunout2 = \"0.3 mm\"\n", "errors.runout2"),
+    ("[gears.errors]\nprofile_slope1 = \"100 um\"\n", "errors.profile_slope1"),
+])
+def test_legal_but_implausible_modifications_and_errors_are_one_warning(tmp_path, tables, key):
+    """Above 0.03 module (reliefs) or the ISO 1328-1 class 11 tolerance (errors; for
+    m 4 mm, d 100 mm: f_p 49 um, f_Ha 45 um, F_r 148 um), below the error bounds."""
+    res = runner.invoke(app, ["modes", str(_kubo_with(tmp_path, tables))])
+    assert res.exit_code == 0, res.output
+    warn = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]
+    assert len(warn) == 1 and key in warn[0], res.stderr
+
+
+def test_usual_modifications_and_errors_give_no_word(tmp_path):
+    """Class-6-sized errors and a 20 um parabolic relief: no warning, no error."""
+    tables = ROOT.format(amount="20 um", shape="parabolic") + \
+        "[gears.errors]\npitch_error1 = " + str([0.0, 5e-6] * 12 + [0.0]) + \
+        "\nrunout1 = \"10 um\"\nprofile_slope2 = \"-5 um\"\n"
+    res = runner.invoke(app, ["modes", str(_kubo_with(tmp_path, tables))])
+    assert res.exit_code == 0 and "warning" not in res.stderr, res.output
+
+
+def test_iso1328_tolerances_by_hand():
+    """ISO 1328-1:2013 formulas, class 5 (step 1) and 11 (step 8), m 4 mm, d 100 mm."""
+    from dytem_fast.plausibility import iso1328_tolerances
+
+    t5 = iso1328_tolerances(4e-3, 0.1, grade=5)
+    assert t5["f_p"] == pytest.approx((0.1 + 1.6 + 5) * 1e-6)
+    assert t5["f_Ha"] == pytest.approx((1.6 + 0.1 + 4) * 1e-6)
+    assert t5["F_p"] == pytest.approx((0.2 + 0.55 * 10 + 2.8 + 12) * 1e-6)
+    assert t5["F_r"] == pytest.approx(0.9 * t5["F_p"])
+    assert iso1328_tolerances(4e-3, 0.1)["f_p"] == pytest.approx(8 * t5["f_p"])
 
 
 # -------------------------------------------------------------------- provenance

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..ownership import FIGURE_CREATOR, figure_metadata
+
 GRID_COLUMNS = ("system", "model", "method", "rpm", "mesh_frequency", "branch")
 FACTOR_NAMES = {"df_pinion": "dynamic factor, pinion (stress based)",
                 "df_gear": "dynamic factor, gear (stress based)",
@@ -248,7 +250,8 @@ def save_figure(fig, path, prov: dict | None = None, *, dpi: int = 130):
     add_footer(fig, prov)
     path = Path(path)
     title = fig.get_suptitle()
-    software = f"dytem_fast {prov.get('dytem_fast', '')}"
+    # the creator mark (dytem_fast.ownership) lets a later run replace this file, and only it
+    software = f"{FIGURE_CREATOR} {prov.get('dytem_fast', '')}"
     desc = json.dumps(prov, sort_keys=True)
     ext = path.suffix.lower()
     if ext == ".png":
@@ -259,7 +262,7 @@ def save_figure(fig, path, prov: dict | None = None, *, dpi: int = 130):
     elif ext == ".svg":
         meta = {"Creator": software, "Description": desc, "Title": title}
     else:
-        meta = None
+        meta = figure_metadata(path)
     fig.savefig(path, dpi=dpi, metadata=meta, bbox_inches="tight")
     return path
 
