@@ -19,6 +19,7 @@ from dytem_fast import __version__, simulate  # noqa: E402
 from dytem_fast.campbell import campbell, contact_stiffness, critical_speed  # noqa: E402
 from dytem_fast.cli import app  # noqa: E402
 from dytem_fast.modes import natural_frequencies, resonance_speeds  # noqa: E402
+from dytem_fast.ownership import FIGURE_CREATOR  # noqa: E402
 from dytem_fast.plots import (plot_campbell, plot_dynamic_factors, plot_heatmap,  # noqa: E402
                               plot_history, plot_mesh, plot_orders, plot_results,
                               plot_waterfall)
@@ -317,7 +318,7 @@ def test_cli_kinds_and_provenance(shaft, tmp_path):
                                   "--critical", "ozguven1991-A"])
         assert res.exit_code == 0, res.output
         info = Image.open(fig).info
-        assert info["Software"] == f"dytem_fast {__version__}"
+        assert info["Software"] == f"{FIGURE_CREATOR} {__version__}"  # the ownership mark + version
         prov = json.loads(info["Description"])
         assert prov["sweep"] == str(path) and prov["sweep_sha256"] == sha
     fig = plot_results(read_results(out), tmp_path / "x.png")
