@@ -67,6 +67,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import ValidationError
+from .interrupt import clear_pool_stop, stop_pool_calls
 from .kernel import dopri5 as K
 from .kernel.pack import Settings
 from .shooting import Outcome, ShootingOptions, reduction, solve, table_period_cycles
@@ -327,25 +328,29 @@ def _parallel(fn, items: list, threads: int, stop: threading.Event | None = None
 
     Ctrl-C (KeyboardInterrupt in the waiting main thread) sets ``stop``, which the
     branches read before each point, so they end at their next point instead of running
-    to the end of the sweep before the pool's shutdown returns (issue 15)."""
+    to the end of the sweep before the pool's shutdown returns, and the pool threads'
+    kernel stop flag, so a long kernel run in one of them ends too (issue 15); the flag
+    is cleared once the pools have ended."""
     if not items:
         return []
     fd_pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
+    pool = None
     try:
-        if threads == 1 or len(items) == 1:
-            return [fn(item, fd_pool) for item in items]
-        pool = ThreadPoolExecutor(max_workers=min(threads, len(items)))
-        try:
+        if threads > 1 and len(items) > 1:
+            pool = ThreadPoolExecutor(max_workers=min(threads, len(items)))
             return list(pool.map(lambda item: fn(item, fd_pool), items))
-        except KeyboardInterrupt:
-            if stop is not None:
-                stop.set()
-            raise
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        return [fn(item, fd_pool) for item in items]
+    except KeyboardInterrupt:  # runs before the shutdowns below wait for the threads
+        if stop is not None:
+            stop.set()
+        stop_pool_calls()  # and a long kernel run in a pool thread ends within milliseconds
+        raise
     finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         if fd_pool is not None:
             fd_pool.shutdown()
+        clear_pool_stop()
 
 
 def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", method="ste",

@@ -49,6 +49,22 @@ def _ensure_worker() -> None:
             _worker.start()
 
 
+#: the stop flag of every kernel call made outside the main thread (the continuation's
+#: pools): no signal arrives in those threads, so the main thread that gets the Ctrl-C
+#: sets it (stop_pool_calls) and a long run in a pool thread ends within milliseconds too
+_POOL_STOP = np.zeros(1, np.int64)
+
+
+def stop_pool_calls() -> None:
+    """Stop every kernel call running outside the main thread (status INTERRUPTED)."""
+    _POOL_STOP[0] = 1
+
+
+def clear_pool_stop() -> None:
+    """Let kernel calls outside the main thread run again (after their pool has ended)."""
+    _POOL_STOP[0] = 0
+
+
 def interruptible(call: Callable[[np.ndarray], T]) -> T:
     """``call(stop)`` with a fresh stop flag, Ctrl-C honoured while it runs.
 
@@ -56,10 +72,11 @@ def interruptible(call: Callable[[np.ndarray], T]) -> T:
     the wait sets ``stop[0] = 1``, waits for the call to return (a second Ctrl-C does
     not wait: the worker is a daemon and ends with the process) and re-raises. Outside
     the main thread (sweeps' pools, Dask workers: no signal arrives there) it is a plain
-    call. An exception of the call is raised in the caller's thread."""
-    stop = np.zeros(1, np.int64)
+    call with the pool flag (:func:`stop_pool_calls`). An exception of the call is raised
+    in the caller's thread."""
     if threading.current_thread() is not threading.main_thread():
-        return call(stop)
+        return call(_POOL_STOP)
+    stop = np.zeros(1, np.int64)
     box: dict = {}
     # an Event, not Thread.join: a join interrupted by Ctrl-C can leave the thread marked
     # as stopped while it still runs (seen with CPython 3.11), so a second join would not wait

@@ -411,6 +411,36 @@ def test_interruptible_sets_the_stop_flag_and_reraises():
 
 
 
+def test_ctrl_c_stops_a_long_kernel_run_in_a_pool_thread_and_the_flag_is_cleared():
+    """A kernel call outside the main thread (the continuation's branch and Jacobian pools)
+    reads the pool flag: Ctrl-C in the waiting main thread (_parallel) sets it, so a long
+    run in a pool thread (a branch's time-marching fallback) ends with INTERRUPTED instead
+    of holding the shutdown; the flag is clear again once the pools have ended."""
+    from dytem_fast import interrupt
+    from dytem_fast.continuation import _parallel
+
+    statuses = []
+
+    def branch(item, fd_pool):
+        def long_run(stop):
+            t0 = time.perf_counter()
+            while not stop[0] and time.perf_counter() - t0 < 60:  # a 60 s kernel run
+                time.sleep(0.001)
+            return "interrupted" if stop[0] else "ran to the end"
+        statuses.append(interrupt.interruptible(long_run))
+        return item
+
+    threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        _parallel(branch, [1, 2], threads=2, stop=threading.Event())
+    assert time.perf_counter() - t0 < 10.0
+    assert statuses == ["interrupted", "interrupted"]
+    assert interrupt._POOL_STOP[0] == 0  # later pool calls run again
+    assert _parallel(lambda item, pool: interrupt.interruptible(lambda stop: int(stop[0]) + item),
+                     [1, 2], threads=2) == [1, 2]
+
+
 def test_ctrl_c_in_a_continuation_sweep_on_two_threads_ends_at_the_next_point():
     """A sweep by shooting on 2 threads runs its branches in a pool: Ctrl-C used to wait
     for every branch to reach the end of the sweep (the pool's shutdown). 12000 speeds
