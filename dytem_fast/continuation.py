@@ -492,7 +492,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
 def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -> pd.DataFrame:
     idx = np.array([r.index for r in rows], dtype=np.int64)
     expanded = grid.subset(idx)
-    red = np.array([r.out.red for r in rows]).reshape(len(rows), K.N_RED)
+    red = np.array([r.out.red for r in rows]).reshape(len(rows), grid.settings.reduction_size)
     status = np.array([r.out.status for r in rows], dtype=np.int64)
     df = results_frame(expanded, red, status)
     conv = np.array([r.out.converged for r in rows], bool)

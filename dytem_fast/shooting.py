@@ -258,7 +258,7 @@ class PeriodMap:
     def _kernel(self, z0, n_settle: int, n_record: int, hist=None):
         """One kernel run from state z0 (no counting): (status, reductions)."""
         s = self.s
-        out = np.zeros(K.N_RED)
+        out = np.zeros(s.reduction_size)  # with the order sums (Settings.orders)
         h = np.zeros((0, K.N_HIST)) if hist is None else hist
         budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
         status = interruptible(lambda stop: K.run_point(
@@ -429,7 +429,7 @@ class Orbit:
 class Outcome:
     """Everything one operating point produces (a sweep row or a simulate() call)."""
 
-    red: np.ndarray  # (N_RED,) reductions of the recording run, counters = totals
+    red: np.ndarray  # (Settings.reduction_size,) reductions of the recording run, counters = totals
     status: int  # kernel status of the recording run
     converged: bool
     iterations: int  # Newton iterations, all attempts together
@@ -541,7 +541,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
 
     notes = [x for x in dict.fromkeys(notes) if x]  # unique, in order
     if not opts.fallback:
-        rec = np.full(K.N_RED, np.nan)
+        rec = np.full(settings.reduction_size, np.nan)
         _totals(rec, pm)
         return Outcome(rec, K.NON_FINITE, False, iterations, best[0], math.nan, None, None,
                        march_from, False, "shooting failed: " + "; ".join(notes), hist, pm.runs)

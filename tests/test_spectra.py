@@ -61,15 +61,17 @@ def test_leaking_windows_give_nan_and_are_refused():
     """An odd window cannot hold the half orders, a hunting period of 3 cycles needs a
     multiple of 3 (6 for half orders); history spectra refuse bins off the grid."""
     red = np.zeros((1, K.R_ORD0 + 8))
-    red[0, K.R_N] = 50
-    s = Settings(orders=1, record_cycles=3)
-    out = kernel_amplitudes(red, s, np.array([1.0]), np.array([K.OK]))
+    s = Settings(orders=1)  # the window is the row's output points: R_N / points_per_cycle
+
+    def window(cycles):
+        red[0, K.R_N] = cycles * s.points_per_cycle
+        return red
+
+    out = kernel_amplitudes(window(3), s, np.array([1.0]), np.array([K.OK]))
     assert np.isnan(out["dte_order_0_5"][0]) and out["dte_order_1"][0] == 0.0
-    out = kernel_amplitudes(red, Settings(orders=1, record_cycles=4), np.array([3.0]),
-                            np.array([K.OK]))
+    out = kernel_amplitudes(window(4), s, np.array([3.0]), np.array([K.OK]))
     assert np.isnan(out["dte_order_1"][0]) and np.isnan(out["dte_order_0_5"][0])
-    out = kernel_amplitudes(red, Settings(orders=1, record_cycles=6), np.array([3.0]),
-                            np.array([K.OK]))
+    out = kernel_amplitudes(window(6), s, np.array([3.0]), np.array([K.OK]))
     assert out["dte_order_1"][0] == 0.0 and out["dte_order_0_5"][0] == 0.0
     with pytest.raises(ValidationError, match="orders"):
         order_amplitudes(np.ones(150), 50, [0.5])  # 3 cycles
@@ -89,6 +91,31 @@ def test_kernel_orders_equal_history_spectrum(presets):
         assert r.metrics[f"dte_order_{lab}"] == pytest.approx(h["dte"][k], rel=1e-9, abs=1e-18)
         assert r.metrics[f"force_order_{lab}"] == pytest.approx(h["mesh_force"][k], rel=1e-9, abs=1e-9)
     assert r.metrics["dte_order_1"] > 1e-6  # the mesh-frequency response is there
+
+
+def test_shooting_rows_have_order_columns_of_their_recorded_window(presets):
+    """A shooting point records its orbit over record_cycles (history kept): its in-loop
+    order sums equal the DFT of that history. A continuation row, recorded over the orbit's
+    one-cycle period, has the integer orders (the same orbit: within 1e-6 of the shooting
+    point, and within 1e-3 of a long time march) and NaN half orders (a one-cycle window
+    cannot hold a subharmonic)."""
+    from dytem_fast.continuation import continuation_sweep
+
+    r = simulate(presets["C"], 9000, start="shooting", record_cycles=4)
+    assert r.metrics["converged"] and r.metrics["orbit_cycles"] == 1
+    h = response_orders(r)
+    for k, order in enumerate(h["orders"]):
+        lab = f"{int(order)}" if order == int(order) else f"{int(order)}_5"
+        assert r.metrics[f"dte_order_{lab}"] == pytest.approx(h["dte"][k], rel=1e-9, abs=1e-18)
+        assert r.metrics[f"force_order_{lab}"] == pytest.approx(h["mesh_force"][k], rel=1e-9, abs=1e-9)
+    df = continuation_sweep({"C": presets["C"]}, [8900.0, 9000.0], direction="up", threads=1)
+    row = df[df["rpm"] == 9000.0].iloc[0]
+    assert row["converged"] and row["orbit_cycles"] == 1
+    for order in ("1", "2", "3"):
+        assert row[f"dte_order_{order}"] == pytest.approx(r.metrics[f"dte_order_{order}"], rel=1e-6)
+        assert math.isnan(row[f"dte_order_{int(order) - 1}_5"])
+    march = simulate(presets["C"], 9000, settle_cycles=400, record_cycles=10, history=False)
+    assert row["dte_order_1"] == pytest.approx(march.metrics["dte_order_1"], rel=1e-3)
 
 
 @pytest.mark.parametrize("name", "ABCDE")

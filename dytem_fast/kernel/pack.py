@@ -385,12 +385,16 @@ def order_amplitudes(red: np.ndarray, settings: "Settings", period: np.ndarray,
     the window is not a whole number of periods (:func:`whole_periods`) or the order is
     at or above the Nyquist order ``points_per_cycle / 2`` of the output points."""
     red = np.atleast_2d(red)
-    orders, window_cycles = settings.orders, settings.record_cycles
+    orders = settings.orders
     out = {}
     if orders == 0 or red.shape[1] < settings.reduction_size:
-        return out  # no order sums: shooting and continuation rows (kernel runs of N_RED)
+        return out  # no order sums (a kernel run of N_RED reductions)
     n = red[:, K.R_N]
     ok = (np.asarray(status) == K.OK) & (n > 0)
+    # the window of each row, in mesh cycles, from its output points: record_cycles for a
+    # time march; for a shooting row the orbit's period or the recorded cycles
+    window_cycles = np.where(ok, np.round(np.where(ok, n, 0.0) / settings.points_per_cycle),
+                             0.0).astype(np.int64)
     keep_whole = ok & whole_periods(window_cycles, period, half=False)
     keep_half = ok & whole_periods(window_cycles, period, half=True)
     for col, _, order in order_columns(orders):
