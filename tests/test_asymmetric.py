@@ -22,6 +22,7 @@ from dytem_fast.kernel import dopri5 as K
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.modes import matrices, modes, natural_frequencies
+from test_physics import linear_solution  # noqa: E402  (the linear response, one derivation)
 
 
 def test_the_drive_is_asymmetric(asymmetric):
@@ -200,16 +201,7 @@ def test_linear_frequency_response(asymmetric, Ref, rpm):
     peaks (100 points per cycle under-read a peak by at most 4.9e-4), 1e-2 for the shaft
     torques (below)."""
     s = _linear_drive(asymmetric)
-    ref = Ref(s, rpm)
-    k, w0 = s.mesh.mean_stiffness, s.static_load
-    te = s.mesh.static_te
-    amp = 0.5 * (te.max() - te.min()) * np.sinc(1.0 / s.mesh.samples) ** 2
-    M, Km, C, g = ref.matrices(k)
-    om = 2 * math.pi * ref.fm
-    Q = np.linalg.solve(Km - om * om * M + 1j * om * C, g * k * amp)
-    x_amp = abs(ref.R1 * Q[1] - ref.R2 * Q[2])
-    c_mesh = 2 * ref.zeta * math.sqrt(k * ref.me)
-    w_amp = abs(k * (g @ Q - amp) + 1j * om * c_mesh * (g @ Q))
+    ref, w0, _, om, Q, x_amp, w_amp = linear_solution(s, Ref, rpm)
     fb1 = abs((ref.k1 + 1j * om * ref.c1) * Q[4])
     fb2 = abs((ref.k2 + 1j * om * ref.c2) * Q[5])
     tq1 = abs((ref.kt1 + 1j * om * ref.ct1) * (Q[0] - Q[1]))

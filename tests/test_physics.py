@@ -92,6 +92,14 @@ FRF_SPEEDS = [4000.0, 8000.0, 10650.0, 13000.0, 16000.0]
 def _linear_response(s, Ref, rpm):
     """(reference model, W0, forcing amplitude, DTE amplitude, mesh-force amplitude) of
     the linearised system driven by the table's cosine STE (see the test below)."""
+    ref, w0, amp, _, _, x_amp, w_amp = linear_solution(s, Ref, rpm)
+    return ref, w0, amp, x_amp, w_amp
+
+
+def linear_solution(s, Ref, rpm):
+    """As :func:`_linear_response`, with the forcing frequency w (rad/s) and the complex
+    amplitudes Q of the states: (ref, W0, A, w, Q, DTE amplitude, mesh-force amplitude)
+    (also used by test_asymmetric)."""
     ref = Ref(s, rpm)
     k = s.mesh.mean_stiffness
     w0 = s.static_load
@@ -103,7 +111,7 @@ def _linear_response(s, Ref, rpm):
     x_amp = abs(ref.R1 * Q[1] - ref.R2 * Q[2])
     c_mesh = 2 * ref.zeta * math.sqrt(k * ref.me)
     w_amp = abs(k * (g @ Q - amp) + 1j * w * c_mesh * (g @ Q))
-    return ref, w0, amp, x_amp, w_amp
+    return ref, w0, amp, w, Q, x_amp, w_amp
 
 
 @pytest.mark.parametrize("rpm", [4000.0, 10650.0])
