@@ -70,7 +70,8 @@ from .errors import ValidationError
 from .interrupt import clear_pool_stop, stop_pool_calls
 from .kernel import dopri5 as K
 from .kernel.pack import Settings
-from .shooting import Outcome, ShootingOptions, reduction, solve, table_period_cycles
+from .shooting import (Outcome, ShootingOptions, reduction, response_type, solve,
+                       table_period_cycles)
 from .sweeper import build_grid, default_threads, results_frame, column_units
 
 DIRECTIONS = ("up", "down", "both", "none")
@@ -505,6 +506,9 @@ def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -
     df["floquet_max"] = np.array([r.out.floquet_max for r in rows], float)
     df["stable"] = pd.array([r.out.stable for r in rows], dtype="boolean")
     df["orbit_cycles"] = np.array([r.out.cycles for r in rows], dtype=np.int64)
+    tcyc = [table_period_cycles(grid.table(r.index)[2]) for r in rows]
+    df["response"] = pd.array([response_type(r.out, c) for r, c in zip(rows, tcyc)],
+                              dtype="string")
     df["coexisting"] = coexist[idx]
     df["jump"] = np.array([r.jump for r in rows], bool)
     old = df["message"].astype(str).tolist()  # the kernel status message (empty: ok)

@@ -71,11 +71,19 @@ run from the orbit instead. An unstable orbit is recorded over one period only (
 longer run drifts off it). Run counters (steps, rhs_evals, ...) are totals over every
 kernel run of the point.
 
-**Fallback.** Where Newton does not converge (no attracting period-T orbit nearby:
-amplitude modulation, a subharmonic, chaos), :func:`solve` time-marches ``settle_cycles``
-from the starting state and records ``record_cycles``, then tries Newton again from the
-end state with period T and, if ``subharmonic``, 2T; the message says which. Where
-that fails too, the row is the time-marched response (``converged`` False).
+**Fallback and period-k orbits.** Where Newton does not converge (no attracting
+period-T orbit nearby: amplitude modulation, a subharmonic, chaos), :func:`solve`
+time-marches ``settle_cycles`` from the starting state and records ``record_cycles``,
+then tries Newton again from the end state with period T and, if ``subharmonic``, on
+the k-period map u -> G^k(u) (a kernel run of k T: the kernel integrates any number of
+cycles, so the k-period map needs no kernel change) for the periods k <= ``max_period``
+that the marched response suggests: the Poincare points z_j, sampled once per period T
+after the march (``max_period`` runs of one period), that return to z_0 after k periods
+(:func:`candidate_periods`). The Floquet multipliers of a period-k orbit are the
+eigenvalues of the Jacobian of the k-period map (the monodromy over k T). The message
+says which period was found; ``orbit_cycles`` is k T in mesh cycles and ``response``
+is ``period-k``. Where no stable orbit is found, the row is the time-marched response
+(``converged`` False, ``response`` ``failed``).
 
 Everything here is plain Python around the kernel; the kernel itself never raises
 (status codes), and a failing run makes Newton back off or fall back, never raise.
@@ -94,6 +102,15 @@ from .kernel.pack import STATUS_MESSAGES, STATUS_NAMES, Settings
 
 #: Default Newton tolerance on the shooting residual (energy-scaled, dimensionless).
 TOL = 1e-6
+#: Default longest period sought by the fallback, in table periods (issue 12).
+MAX_PERIOD = 8
+#: A period k is a candidate of the fallback when the Poincare points of the marched
+#: response, one per table period, return within this fraction of their spread after k
+#: periods (a settling period-k response: |z_k - z_0| small against max |z_j - z_0|).
+PERIOD_RETURN = 0.2
+#: ... and at most this many candidate periods are tried by Newton (each costs k-period
+#: Jacobians: n runs of k periods).
+PERIOD_CANDIDATES = 2
 
 
 @dataclass(frozen=True)
@@ -107,7 +124,9 @@ class ShootingOptions:
       carrying the static mesh strain energy).
     floquet_refresh: recompute the Jacobian at the converged orbit when the last one was
       taken farther than this from it (energy units).
-    subharmonic: on failure, also try the period-2T orbit (after time marching).
+    subharmonic: on failure, also try period-k orbits, k = 2 .. max_period table
+      periods, after time marching (module docstring, "Fallback").
+    max_period: the longest period sought, in table periods (default 8).
     fallback: time-march when Newton fails (else report the failure with NaN metrics).
     record_window: record ``record_cycles`` from a converged orbit instead of its one
       period (module docstring, "Recording").
@@ -119,6 +138,7 @@ class ShootingOptions:
     trust_radius: float = 0.5
     floquet_refresh: float = 1e-2
     subharmonic: bool = True
+    max_period: int = MAX_PERIOD
     fallback: bool = True
     record_window: bool = False
 
@@ -129,9 +149,10 @@ class ShootingOptions:
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValidationError(f"shooting.{key}", v, "must be a finite number > 0")
-        v = self.max_iterations
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValidationError("shooting.max_iterations", v, "must be a whole number >= 1")
+        for key in ("max_iterations", "max_period"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValidationError(f"shooting.{key}", v, "must be a whole number >= 1")
         for key in ("subharmonic", "fallback", "record_window"):
             if not isinstance(getattr(self, key), (bool, np.bool_)):
                 raise ValidationError(f"shooting.{key}", getattr(self, key), "must be true or false")
@@ -458,7 +479,7 @@ def table_period_cycles(period: float) -> int | None:
 
 def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions, *,
           guesses=(), march_from: np.ndarray | None = None, jac0=None, history: bool = False,
-          accept=None, pool=None, red: Reduction | None = None) -> Outcome:
+          accept=None, pool=None, red: Reduction | None = None, period: int = 1) -> Outcome:
     """Shoot for the periodic steady state of one operating point and record it.
 
     p: kernel parameter vector; table: ``pack.table_arrays`` tuple; base: the static
@@ -469,7 +490,8 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     -> bool`` (continuation refuses a solution that left the branch); a refused or failed
     attempt moves on to the next guess, then to the fallback. pool: executor for the
     finite-difference runs (:class:`PeriodMap`). red: the point's :func:`reduction`, when
-    the caller has it already.
+    the caller has it already. period: the period of the guesses' orbit in table periods
+    (continuation along a period-k branch starts Newton on the k-period map).
 
     Recording (module docstring): a converged orbit is recorded over one orbit period
     (the run that closed Newton) unless a history is kept or ``opts.record_window``, when
@@ -531,7 +553,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
             f"the mesh table period {table[2]:g} is not a whole number of mesh cycles")))
     else:
         for z0 in guesses:
-            res, fl = attempt(red_.coords(z0), ncyc, jac0)
+            res, fl = attempt(red_.coords(z0), ncyc * period, jac0)
             jac0 = None
             if fl is not None and (accept is None or accept(res, fl[1])):
                 return finish(res, fl, ncyc, False, "")
@@ -552,22 +574,107 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     end = rec[K.R_Y_END:K.R_Y_END + 12].copy()
     marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
     why = "; ".join(notes) or "no orbit"
+    tried = [1]
     if st == K.OK and red_.ok and ncyc is not None:
-        for cycles in [ncyc] + ([2 * ncyc] if opts.subharmonic else []):
-            res, fl = attempt(red_.coords(end), cycles, None)
-            # after a march the attractor is near: only a stable orbit is the steady state
-            if fl is not None and fl[1] < 1.0:
-                msg = f"Newton from the first guess failed ({why}); converged after {marched_note}"
-                if cycles != ncyc:
-                    msg += f"; period-{cycles // ncyc} (subharmonic) orbit"
-                return finish(res, fl, cycles, True, msg)
+        ks = [1]
+        if opts.subharmonic and opts.max_period > 1:
+            ks += candidate_periods(pm, end, ncyc, opts.max_period)
+        for k in ks:
+            if k != 1:
+                tried.append(k)
+            start, more = end, ""
+            for again in (False, True):
+                res, fl = attempt(red_.coords(start), k * ncyc, None)
+                # after a march the attractor is near: only a stable orbit is the steady
+                # state, and on the k-period map only one of least period k
+                short = fl is not None and k > 1 and least_period(pm, res.u, k, ncyc, opts.tol) < k
+                if fl is not None and fl[1] < 1.0 and not short:
+                    msg = (f"Newton from the first guess failed ({why}); converged after "
+                           f"{marched_note}{more}")
+                    if k != 1:
+                        msg += f"; period-{k} (subharmonic) orbit"
+                    return finish(res, fl, k * ncyc, True, msg)
+                if k == 1 or again:
+                    break
+                # Newton on the k-period map from a subharmonic that has not settled yet
+                # can fall onto the unstable shorter orbit inside it (its k-period map is
+                # nearly singular there): march on, then try once more
+                stm, outm = pm.run(start, 0, settings.settle_cycles)
+                if stm != K.OK:
+                    break
+                start = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+                more = f" and {settings.settle_cycles} more"
     _totals(rec, pm)
     msg = f"shooting did not converge ({why}); {marched_note} from the starting state"
     if ncyc is not None:
-        msg += (f" (no stable orbit of period {ncyc}" + (f" or {2 * ncyc}" if opts.subharmonic
-                                                        else "") + " cycles found)")
+        msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
+                + " cycles found)")
     return Outcome(rec, st, False, iterations, best[0], math.nan, None, None, end, True, msg,
                    hist, pm.runs)
+
+
+def poincare_points(pm: PeriodMap, z0: np.ndarray, ncyc: int, count: int) -> np.ndarray | None:
+    """Reduced coordinates of the states z_0 .. z_count sampled once per table period
+    (``ncyc`` mesh cycles) from z0: ``count`` counted runs of one table period each, or
+    None where a run fails. (Sampling in Python, a run per period, keeps the kernel as it
+    is; the cost is that of ``count`` table periods of marching.)"""
+    pts = [pm.red.coords(z0)]
+    z = np.asarray(z0, float)
+    for _ in range(count):
+        status, out = pm.run(z, 0, ncyc)
+        if status != K.OK:
+            return None
+        z = out[K.R_Y_END:K.R_Y_END + 12].copy()
+        pts.append(pm.red.coords(z))
+    return np.array(pts)
+
+
+def candidate_periods(pm: PeriodMap, z0: np.ndarray, ncyc: int, max_period: int) -> list[int]:
+    """Periods k = 2 .. max_period (table periods) for Newton after a march that ended
+    at z0: the Poincare points z_j (one per table period, :func:`poincare_points`) return
+    to z_0 after k periods closer than PERIOD_RETURN of their spread max_j |z_j - z_0|;
+    by increasing return distance, at most PERIOD_CANDIDATES of them. A period-k
+    response returns after k, 2k, ...: only the smallest of a chain of multiples is
+    kept. Where no period qualifies, the one that returns closest is tried (the old
+    period-2 try generalised), so that a slowly settling subharmonic is not missed."""
+    pts = poincare_points(pm, z0, ncyc, max_period)
+    if pts is None:
+        return []
+    d = np.linalg.norm(pts[1:] - pts[0], axis=1)  # d[k-1] = |z_k - z_0|
+    spread = float(d.max())
+    ks = list(range(2, max_period + 1))
+    close = [k for k in ks if d[k - 1] <= PERIOD_RETURN * spread
+             and not any(k % j == 0 and d[j - 1] <= PERIOD_RETURN * spread for j in range(2, k))]
+    if not close:
+        close = [min(ks, key=lambda k: d[k - 1])] if ks else []
+    close.sort(key=lambda k: d[k - 1])
+    return close[:PERIOD_CANDIDATES]
+
+
+def least_period(pm: PeriodMap, u: np.ndarray, k: int, ncyc: int, tol: float) -> int:
+    """The least period (in table periods) of the fixed point u of the k-period map: the
+    smallest divisor j of k with |G^j(u) - u| <= max(100 tol, 1e-4) (energy units), k
+    where none is. One counted run per proper divisor."""
+    cycles = pm.cycles
+    try:
+        for j in range(1, k):
+            if k % j == 0:
+                pm.cycles = j * ncyc
+                g, _, st = pm(u)
+                if st == K.OK and float(np.linalg.norm(g - u)) <= max(100.0 * tol, 1e-4):
+                    return j
+    finally:
+        pm.cycles = cycles
+    return k
+
+
+def response_type(out: "Outcome", table_cycles: int | None) -> str:
+    """The ``response`` value of a shooting row: ``period-k`` for an orbit of k table
+    periods (issue 12: the Poincare section is sampled once per table period, so a
+    period-k orbit has k distinct Poincare points), ``failed`` where no orbit was found."""
+    if not out.converged or out.orbit is None:
+        return "failed"
+    return f"period-{out.orbit.cycles // (table_cycles or 1)}"
 
 
 def _totals(rec: np.ndarray, pm: PeriodMap) -> None:
@@ -580,11 +687,12 @@ def _totals(rec: np.ndarray, pm: PeriodMap) -> None:
 
 
 # ====================================================================== simulate()
-def outcome_metrics(out: Outcome) -> dict:
+def outcome_metrics(out: Outcome, table_cycles: int | None = 1) -> dict:
     """The shooting metrics of one outcome (scalars; ``stable`` None where unknown)."""
     return {"converged": bool(out.converged), "newton_iterations": int(out.iterations),
             "shooting_residual": float(out.residual), "floquet_max": float(out.floquet_max),
-            "stable": out.stable, "orbit_cycles": int(out.cycles)}
+            "stable": out.stable, "orbit_cycles": int(out.cycles),
+            "response": response_type(out, table_cycles)}
 
 
 def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool = True,
@@ -608,7 +716,7 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     out = solve(p, table, settings, base, opts, guesses=guesses, history=history)
     metrics = point_metrics(system, settings, out.red, out.status)
     metrics["settled"] = bool(metrics["settled"] or out.converged)
-    metrics.update(outcome_metrics(out))
+    metrics.update(outcome_metrics(out, table_period_cycles(table[2])))
     metrics["status"] = STATUS_NAMES[out.status]
     ran = out.converged or out.marched  # else no recording run: the status is a placeholder
     metrics["message"] = "; ".join(x for x in (out.message, STATUS_MESSAGES[out.status] if ran

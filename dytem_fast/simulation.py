@@ -115,7 +115,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
       ``converged``, ``newton_iterations``, ``shooting_residual``, ``floquet_max``,
       ``stable``, ``orbit_cycles``; ``Response.orbit`` holds the orbit).
     shooting: options of the shooting solver (:class:`dytem_fast.shooting.ShootingOptions`:
-      tol, max_iterations, fd_step, trust_radius, floquet_refresh, subharmonic, fallback,
+      tol, max_iterations, fd_step, trust_radius, floquet_refresh, subharmonic, max_period, fallback,
       record_window).
     settle_cycles, record_cycles: mesh cycles run before recording, and recorded.
     points_per_cycle: output points per mesh cycle (the paper's 50 "contact points").

@@ -55,8 +55,8 @@ METRIC_UNITS = {
     "located_switches": "-", "status": "-",
     # --- start = "shooting" (dytem_fast/shooting.py, dytem_fast/continuation.py)
     "converged": "-", "newton_iterations": "-", "shooting_residual": "-", "floquet_max": "-",
-    "stable": "-", "orbit_cycles": "mesh cycles",
-    "branch": "-", "coexisting": "-", "jump": "-",
+    "stable": "-", "orbit_cycles": "mesh cycles", "response": "-",
+    "branch": "-", "coexisting": "-", "jump": "-", "branch_end": "-", "branch_end_rpm": "rev/min",
 }
 
 METRIC_DOC = {
@@ -94,7 +94,14 @@ METRIC_DOC = {
     "orbit_cycles": "period of the orbit found, in mesh cycles (0: none, time-marched)",
     "branch": "continuation direction of the row: up, down (or middle: unstable orbit)",
     "coexisting": "the up and down branches give different steady states at this speed",
-    "jump": "the last point of its branch: the next speed jumps to another solution",
+    "response": "shooting rows: period-k (a converged orbit of k table periods) or failed "
+                "(no orbit found: the row is time-marched)",
+    "jump": "the last point before the amplitude jumps: the next speed lands on another "
+            "solution of a different amplitude",
+    "branch_end": "continuation: the last orbit of a branch of periodic orbits, and how the "
+                  "branch ends: fold (multiplier +1), period-doubling (-1), neimark-sacker "
+                  "(complex pair), or ended (none of these located)",
+    "branch_end_rpm": "the speed of the branch end, located on the multiplier crossing",
 }
 
 SETTLED_TOLERANCE = 0.01  # of W0

@@ -1,0 +1,130 @@
+"""Period-k steady states (issue 12): shooting on the k-period map, Floquet multipliers
+of the k-period orbit, the ``response`` column of shooting rows.
+
+References are independent: the exact multipliers of a linear system (exp of the
+eigenvalues of the first-order system times k T) and a long time march of the plain
+kernel (no shooting) that settles onto the subharmonic orbit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dytem_fast import simulate
+from dytem_fast.continuation import continuation_sweep
+from dytem_fast.errors import ValidationError
+from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.mesh.table import MeshTable
+from dytem_fast.shooting import PeriodMap, ShootingOptions, floquet, reduction
+
+from test_shooting import _linear_multipliers
+
+#: System B's subharmonic speed (issue 12: a strong component at half the mesh frequency
+#: at 6350-6450 rpm): the period-1 orbit has a real Floquet multiplier below -1 there
+#: (a period doubling), and the steady response is a stable period-2 orbit.
+B_SUBHARMONIC_RPM = 6400.0
+
+
+@pytest.fixture(scope="module")
+def linear_a(presets):
+    s = presets["A"]
+    k = s.mesh.mean_stiffness
+    mesh = MeshTable.sinusoid(k, s.static_load, stiffness_amplitude=0.0,
+                              te_amplitude=0.02 * s.static_load / k, samples=512)
+    return s.replace(mesh=mesh)
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_k_period_map_multipliers_of_a_linear_system_are_exact(linear_a, k):
+    """The Jacobian of the k-period map of a linear system is exp(A k T): its eigenvalues
+    are exp(lambda_i T)^k. Tolerance as for one period (test_shooting): 1e-6."""
+    s, rpm = linear_a, 9000.0
+    st = Settings(start="shooting", rtol=1e-8, atol=1e-15)
+    p = params_vector(s, rpm, st)
+    base = initial_state(s, st)
+    red = reduction(p, base)
+    pm = PeriodMap(p, table_arrays(s.mesh), st, red, k)
+    u = np.zeros(red.n)
+    g, _, status = pm(u)
+    assert status == K.OK
+    mu, mmax = floquet(pm.jacobian(u, g))
+    ref = _linear_multipliers(s, rpm) ** k
+    assert mu.size == ref.size == 10
+    for z in ref:
+        assert np.min(np.abs(mu - z)) <= 1e-6
+    assert mmax == pytest.approx(np.abs(ref).max(), abs=1e-6)
+
+
+@pytest.fixture(scope="module")
+def b_subharmonic(presets):
+    return continuation_sweep(presets["B"], [B_SUBHARMONIC_RPM], direction="none", threads=2)
+
+
+def test_period_doubling_of_b_gives_a_stable_period_two_orbit(presets, b_subharmonic):
+    """The period-1 orbit at 6400 rpm exists but has a real multiplier below -1 (it lost
+    stability by a period doubling); the sweep's row is the stable period-2 orbit."""
+    one = simulate(presets["B"], B_SUBHARMONIC_RPM, start="shooting", history=False)
+    assert one.metrics["converged"] and one.metrics["response"] == "period-1"
+    mu = one.orbit.multipliers
+    assert abs(mu[0].imag) < 1e-9 and mu[0].real < -1.0
+    row = b_subharmonic.iloc[0]
+    assert row["converged"] and row["response"] == "period-2" and row["orbit_cycles"] == 2
+    assert row["stable"] and row["floquet_max"] < 1.0
+    assert row["shooting_residual"] <= 1e-6
+    assert "period-2" in row["message"]
+    assert b_subharmonic.attrs["units"]["response"] == "-"
+
+
+def _dte_history(system, rpm, z0, n_settle, n_record):
+    """(DTE history of a kernel time march from z0 over n_record cycles after n_settle,
+    at 50 points per cycle; its Poincare points, one per mesh cycle)."""
+    st = Settings(start="shooting")
+    pm = PeriodMap(params_vector(system, rpm, st), table_arrays(system.mesh), st, None, 1)
+    hist = np.zeros((n_record * st.points_per_cycle, K.N_HIST))
+    status, _ = pm.run(np.asarray(z0, float), n_settle, n_record, hist)
+    assert status == K.OK
+    dte = hist[:, K.H_DTE]
+    return dte, dte[::st.points_per_cycle]
+
+
+def test_long_time_march_agrees_with_the_period_two_orbit(presets, b_subharmonic):
+    """A time march of 1500 mesh cycles from the static state (no shooting; the slowest
+    decay of the period-2 orbit, floquet_max 0.87 per two cycles, leaves < 1e-40 of the
+    start) settles onto the shooting orbit: max DTE within 1e-4 relative, and its
+    Poincare points alternate between the orbit's two."""
+    s = presets["B"]
+    row = b_subharmonic.iloc[0]
+    z_orbit = b_subharmonic.attrs["orbit_states"][0]
+    orbit_dte, orbit_pts = _dte_history(s, B_SUBHARMONIC_RPM, z_orbit, 0, 2)
+    base = initial_state(s, Settings(start="steady"))
+    march_dte, march_pts = _dte_history(s, B_SUBHARMONIC_RPM, base, 1500, 20)
+    assert march_dte.max() == pytest.approx(orbit_dte.max(), rel=1e-4)
+    assert march_dte.min() == pytest.approx(orbit_dte.min(), rel=1e-4)
+    pp = orbit_dte.max() - orbit_dte.min()
+    # two distinct Poincare points, far apart against the closure tolerance
+    assert abs(orbit_pts[1] - orbit_pts[0]) > 0.05 * pp
+    # the march is on the orbit, at one of its two phases
+    even, odd = march_pts[0::2], march_pts[1::2]
+    phase = 0 if abs(even[0] - orbit_pts[0]) < abs(even[0] - orbit_pts[1]) else 1
+    np.testing.assert_allclose(even, orbit_pts[phase], atol=1e-4 * pp)
+    np.testing.assert_allclose(odd, orbit_pts[1 - phase], atol=1e-4 * pp)
+    assert row["dte_pp"] == pytest.approx(march_dte.max() - march_dte.min(), rel=1e-4)
+
+
+def test_max_period_one_finds_no_subharmonic(presets):
+    """max_period = 1 (or subharmonic off) keeps the fallback on period-1 orbits: the
+    row is the time-marched response, ``response`` failed."""
+    df = continuation_sweep(presets["B"], [B_SUBHARMONIC_RPM], direction="none", threads=1,
+                            shooting={"max_period": 1})
+    row = df.iloc[0]
+    assert not row["converged"] and row["response"] == "failed"
+    assert "period 1 cycles" in row["message"]
+
+
+@pytest.mark.parametrize("value", [0, 1.5, True, "8"])
+def test_bad_max_period_is_refused(value):
+    with pytest.raises(ValidationError) as e:
+        ShootingOptions(max_period=value)
+    assert e.value.key == "shooting.max_period"
