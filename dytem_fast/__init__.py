@@ -19,6 +19,7 @@ _LAZY = {
     "Response": ("dytem_fast.simulation", "Response"),
     "sweep": ("dytem_fast.sweeper", "sweep"),
     "continuation_sweep": ("dytem_fast.continuation", "continuation_sweep"),
+    "arclength_continuation": ("dytem_fast.arclength", "arclength_continuation"),
     "read_results": ("dytem_fast.results", "read_results"),
     "write_results": ("dytem_fast.results", "write_results"),
     "load_system": ("dytem_fast.config", "load_system"),

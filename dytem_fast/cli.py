@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 import os
 import sys
 import time
@@ -302,8 +303,9 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
     jumps = df.attrs["jump_speeds"]
     from .store import _systems_provenance
 
-    meta = {"jump_speeds": jumps, "continuation": cont, "systems": _systems_provenance(spec),
-            "sweep_path": str(spec.path)}
+    ends = df.attrs["branch_ends"]
+    meta = {"jump_speeds": jumps, "branch_ends": ends, "continuation": cont,
+            "systems": _systems_provenance(spec), "sweep_path": str(spec.path)}
     write_atomic(to_table(df, spec.text, dict(spec.settings, **cont), extra=meta), out)
     failed = int((df["status"].astype(str) != "ok").sum())
     marched = int((~df["converged"]).sum())
@@ -312,8 +314,12 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
                f"{cont['direction']}) in {wall:.1f} s, {failed} failed, {marched} rows without "
                f"a periodic orbit (time-marched), {coexist} points with coexisting steady "
                f"states -> {printable(out)}")
+    for e in ends:
+        at = f"at {e['at_rpm']:.0f} rpm" if math.isfinite(e["at_rpm"]) else "(not located)"
+        typer.echo(f"  branch end: {printable(e['system'])}, {e['branch']} branch, last orbit "
+                   f"{e['rpm']:g} rpm: {e['kind']} {at}")
     for j in jumps:
-        typer.echo(f"  jump: {printable(j['system'])}, {j['branch']} branch ends at {j['rpm']:g} rpm "
+        typer.echo(f"  jump: {printable(j['system'])}, {j['branch']} branch {j['rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_from']:.4g}) -> {j['to_rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_to']:.4g}"
                    f"{'' if j['to_converged'] else ', no periodic orbit'})")

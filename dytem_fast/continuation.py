@@ -14,14 +14,25 @@ direction:
   as the first Jacobian. The new orbit continues the branch when it converges, is
   stable (``floquet_max < 1``) and lies within the continuation distance of the
   prediction (``JUMP_TOLERANCE``, in the energy units of the reduced coordinates, or
-  twice the previous step). Otherwise the branch has ended (a fold: the jump; or a loss
-  of stability, e.g. a complex pair of multipliers leaving the unit circle): the system
-  is time-marched at the new speed from the last orbit of the branch for
-  ``settle_cycles`` -- what the rig does -- and Newton polishes the state it reaches
-  (period T, then 2T). The last row of the branch is flagged ``jump`` and
-  ``attrs["jump_speeds"]`` lists the end. Where the march reaches no periodic orbit
-  (amplitude modulation), the row is the marched response (``converged`` False) and
-  the next speed marches on from its end state.
+  twice the previous step). A period-k branch is continued on the k-period map.
+  Otherwise the branch has ended, and how is located by pseudo-arclength continuation
+  from its last orbit towards the next speed (:func:`_branch_end`,
+  :mod:`dytem_fast.arclength`): a fold (a real multiplier +1: the branch turns back), a
+  period doubling (-1) or a Neimark-Sacker bifurcation (a complex pair leaves the unit
+  circle), with the speed where the multiplier crosses; the last orbit's row carries
+  ``branch_end`` and ``branch_end_rpm``, ``attrs["branch_ends"]`` lists them. The system
+  is then time-marched at the new speed from the last orbit for ``settle_cycles`` --
+  what the rig does -- and Newton polishes the state it reaches (period T, then the
+  periods k the marched response suggests, :mod:`dytem_fast.shooting`). Where the
+  march reaches no periodic orbit (a torus: amplitude modulation), the row is the
+  marched response (``converged`` False) and the next speed marches on from its end
+  state. A *jump* is only where the amplitude jumps (:func:`_jumps`): a step off a
+  branch or on from a marched row that changes the maximum mesh force by more than
+  ``JUMP_AMPLITUDE`` W0 (and ``JUMP_CONTRAST`` times the step before); that row is
+  flagged ``jump`` and ``attrs["jump_speeds"]`` lists it. At a fold the branch end and
+  the jump coincide; after a Neimark-Sacker bifurcation the response can stay on the
+  same level, unperiodic, for many speeds before it jumps (System A run down: torus at
+  about 6430 rpm, drop near 5900 rpm).
 * ``"both"``: the up and the down sweep; one row per speed and branch (``branch`` =
   ``"up"``/``"down"``), ``coexisting`` where the two steady states differ. With
   ``middle=True`` the orbit between them is sought at every coexisting speed by Newton
@@ -84,6 +95,16 @@ JUMP_TOLERANCE = 0.05
 #: their max or min mesh force differ by more than this fraction of W0.
 COEXIST_TOLERANCE = 1e-2
 BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
+#: a step of a sweep off a branch of orbits (where a branch ended, or from a row without
+#: a periodic orbit) is a jump when the maximum mesh force changes by more than this
+#: fraction of W0 and by more than JUMP_CONTRAST times the step before it (System A's
+#: branches change it by <= 0.07 W0 per 50 rpm, its jumps by 1.6 and 5.2 W0)
+JUMP_AMPLITUDE = 0.25
+JUMP_CONTRAST = 2.5
+#: points of the arclength continuation that locates a branch end at most (between the
+#: last orbit of the branch and the next speed, in steps of a quarter of the speed step
+#: and up to half of it; near a fold the steps shrink)
+END_POINTS = 40
 #: speed segments: a branch is cut into segments, run in parallel, until the sweep has
 #: at least this many tasks (so that 8 cores have work even for one line)...
 SEGMENT_TASKS = 8
@@ -104,6 +125,12 @@ class _Row:
     out: Outcome
     jump: bool = False
     u: np.ndarray | None = None
+    #: the last orbit of a branch of periodic orbits: how the branch ends (a kind of
+    #: dytem_fast.arclength.BRANCH_END_KINDS, or "ended"), the located speed and the
+    #: crossing multiplier
+    end: str | None = None
+    end_rpm: float = math.nan
+    end_mu: complex = complex(math.nan)
     #: the continuation state after this row: speeds and reduced coordinates of the
     #: (up to two) last stable orbits of the branch (what the next speed starts from)
     hist_r: tuple = ()
@@ -190,10 +217,12 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
 
             guesses = [red.state(g) for g in guesses_u] or [prev.out.end_state]
             orbit = prev.out.orbit
-            jac0 = orbit.monodromy if orbit is not None and orbit.cycles == ncyc else None
+            # a period-k branch is continued on the k-period map
+            period = orbit.cycles // ncyc if orbit is not None and ncyc else 1
+            jac0 = orbit.monodromy if orbit is not None else None
             res = solve(p, table, settings, base, opts, guesses=guesses,
                         march_from=prev.out.end_state, jac0=jac0, accept=accept, pool=pool,
-                        red=red)
+                        red=red, period=max(1, period))
             u_new = red.coords(res.end_state)
             # a branch of orbits ends where continuation had to fall back to marching and
             # did not come back to the predicted orbit
@@ -201,10 +230,14 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
                 res.converged and res.stable and float(np.linalg.norm(u_new - pred)) <= tol))
             row = _Row(int(i), branch, res, False, u_new)
             if ended:
+                prev.end, prev.end_rpm, prev.end_mu = _branch_end(
+                    grid, prev, rpm, settings, opts, pool, red, table)
+                hist_u, hist_r = [], []
+            before = out_rows[-2] if len(out_rows) >= 2 else None
+            if (ended or not _on_branch(prev)) and _jumps(grid, before, prev, row):
                 prev.jump = True
                 jumps.append({"row": prev.index, "to_row": int(i), "branch": branch,
                               "rpm": float(speeds[prev.index]), "to_rpm": rpm})
-                hist_u, hist_r = [], []
         if row.out.converged and row.out.stable:
             hist_u.append(row.u)
             hist_r.append(rpm)
@@ -217,6 +250,61 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
         out_rows.append(row)
         tick()
     return out_rows, jumps, _Tail(out_rows[-1] if out_rows else prev0, hist_u, hist_r), None
+
+
+def _on_branch(row: _Row) -> bool:
+    """The row is an orbit of a branch being continued (a converged stable orbit)."""
+    return bool(row.out.converged and row.out.stable)
+
+
+def _jumps(grid, before: _Row | None, prev: _Row, row: _Row) -> bool:
+    """The amplitude jumps from ``prev`` to ``row`` (successive speeds of one sweep): the
+    maximum mesh force changes by more than JUMP_AMPLITUDE W0 and by more than
+    JUMP_CONTRAST times the change from ``before`` to ``prev`` (when known). Only asked
+    where the sweep leaves a branch of orbits or moves on from a row without one, so a
+    branch that ends without a change of amplitude (a torus bifurcation whose
+    quasi-periodic response stays near the orbit) is not a jump; the jump is where the
+    response lands on another attractor."""
+    w0 = float(grid.vw0[grid.variant[row.index]])
+    d = abs(float(row.out.red[K.R_MAX_W]) - float(prev.out.red[K.R_MAX_W]))
+    if not np.isfinite(d) or d <= JUMP_AMPLITUDE * w0:
+        return False
+    if before is None:
+        return True
+    d_before = abs(float(prev.out.red[K.R_MAX_W]) - float(before.out.red[K.R_MAX_W]))
+    return bool(not np.isfinite(d_before) or d > JUMP_CONTRAST * d_before)
+
+
+def _branch_end(grid, prev: _Row, rpm_next: float, settings: Settings, opts: ShootingOptions,
+                pool, red, table) -> tuple[str, float, complex]:
+    """How the branch of orbits whose last orbit is ``prev`` ends before ``rpm_next``:
+    pseudo-arclength continuation (:mod:`dytem_fast.arclength`) from that orbit towards
+    the next speed, in steps of a quarter to a half of the speed step (END_POINTS at
+    most), until
+    a multiplier crossing is located: (kind, speed, crossing multiplier), or ("ended",
+    NaN, NaN) where none is within 1.5 speed steps (e.g. the next orbit was refused as
+    off the branch). The runs are not counted in the rows' counters."""
+    from .arclength import RPM_UNIT, SpeedMaps, start_point, trace
+
+    nan = (math.nan, complex(math.nan))
+    orbit = prev.out.orbit
+    if orbit is None or prev.u is None:
+        return ("ended", *nan)
+    rpm0 = float(grid.labels["rpm"].to_numpy()[prev.index])
+    delta = rpm_next - rpm0
+    maps = SpeedMaps(grid.point_params(prev.index), table, settings, red, orbit.cycles, rpm0,
+                     opts.fd_step, pool)
+    a = start_point(maps, orbit.u, rpm0, delta, opts)
+    if a is None:
+        return ("ended", *nan)
+    ds = abs(delta) / RPM_UNIT / 4.0
+    lo, hi = min(rpm0, rpm_next) - 0.5 * abs(delta), max(rpm0, rpm_next) + 0.5 * abs(delta)
+    arc = trace(maps, a, rpm_min=lo, rpm_max=hi, ds=ds, ds_max=2 * ds, max_points=END_POINTS,
+                opts=opts, stop_at_end=True)
+    if not arc.ends:
+        return ("ended", *nan)
+    e = arc.ends[0]
+    return (e.kind, float(e.rpm), complex(e.multiplier))
 
 
 def _segments(n_tasks: int, n_rpm: int, segments: int | None) -> int:
@@ -376,16 +464,21 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     Returns the columns of :func:`dytem_fast.sweep` plus ``branch`` (up, down, middle,
     none), ``converged``, ``newton_iterations``, ``shooting_residual``, ``floquet_max``,
     ``stable`` (nullable boolean: NA where no orbit was found), ``orbit_cycles``,
-    ``coexisting`` and ``jump`` (this row is the last of its branch before a jump).
+    ``response`` (``period-k``, or ``failed`` where the row is time-marched),
+    ``coexisting``, ``jump`` (the amplitude jumps after this row: module docstring),
+    ``branch_end`` (on the last orbit of a branch: ``fold``, ``branch-point``,
+    ``period-doubling``, ``neimark-sacker`` or ``ended``; NA elsewhere) and
+    ``branch_end_rpm`` (where the multiplier crosses; NaN elsewhere).
     Rows are in grid order, branches up, down, middle at each point. ``steps``,
     ``rejected_steps``, ``rhs_evals`` and ``located_switches`` count every kernel run of
     the point (Newton, Jacobians, fallback and recording). ``attrs["orbit_states"]``
     (rows x 12, SI; not written to files) holds each row's z(0) on its orbit (the end
     state of the march where none was found). ``attrs["jump_speeds"]`` is a list of dicts ``{"system", <varied parameters>, "branch", "rpm", "to_rpm",
-    "df_pinion_from", "df_pinion_to", "to_converged"}``: the branch of periodic orbits
-    ended at ``rpm`` (its last speed) and the next speed ``to_rpm`` landed on another
-    solution (a jump at a fold), or on no periodic orbit at all (``to_converged`` False:
-    e.g. a torus born where a complex pair of multipliers leaves the unit circle). ``attrs["units"]`` maps
+    "df_pinion_from", "df_pinion_to", "to_converged"}``: the amplitude jumps between
+    ``rpm`` and the next speed ``to_rpm`` of the branch's sweep, which lands on another
+    solution (``to_converged`` False: on no periodic orbit). ``attrs["branch_ends"]``
+    is a list of dicts ``{"system", <varied parameters>, "branch", "rpm" (the last
+    orbit), "kind", "at_rpm", "multiplier_real", "multiplier_imag"}``. ``attrs["units"]`` maps
     every column to its unit. ``attrs["segments"]``: ``{"per_branch", "joining_solves"}``
     (solves spent joining the segments).
     """
@@ -511,6 +604,8 @@ def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -
                               dtype="string")
     df["coexisting"] = coexist[idx]
     df["jump"] = np.array([r.jump for r in rows], bool)
+    df["branch_end"] = pd.array([r.end for r in rows], dtype="string")
+    df["branch_end_rpm"] = np.array([r.end_rpm for r in rows], float)
     old = df["message"].astype(str).tolist()  # the kernel status message (empty: ok)
     df["message"] = pd.array(["; ".join(x for x in (r.out.message, o) if x)
                               for r, o in zip(rows, old)], dtype="string")
@@ -538,4 +633,14 @@ def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -
                      to_converged=bool(by_key[(j["to_row"], j["branch"])].out.converged))
         jumps.append(entry)
     df.attrs["jump_speeds"] = jumps
+    ends = []
+    for r in sorted((r for r in rows if r.end is not None),
+                    key=lambda r: (r.index, BRANCH_ORDER[r.branch])):
+        lab = grid.labels.iloc[r.index]
+        entry = {c: (lab[c].item() if hasattr(lab[c], "item") else lab[c]) for c in label_cols}
+        entry.update(branch=r.branch, rpm=float(lab["rpm"]), kind=r.end, at_rpm=r.end_rpm,
+                     multiplier_real=float(np.real(r.end_mu)),
+                     multiplier_imag=float(np.imag(r.end_mu)))
+        ends.append(entry)
+    df.attrs["branch_ends"] = ends
     return df

@@ -256,4 +256,6 @@ def read_results(path: str | Path, *, verify: bool = True) -> pd.DataFrame:
             df.attrs[key] = meta[key]
     if "jump_speeds" in meta:  # continuation sweeps (dytem_fast.continuation)
         df.attrs["jump_speeds"] = meta["jump_speeds"]
+    if "branch_ends" in meta:  # ... and how their branches end (issue 12)
+        df.attrs["branch_ends"] = meta["branch_ends"]
     return df

@@ -79,7 +79,15 @@ the k-period map u -> G^k(u) (a kernel run of k T: the kernel integrates any num
 cycles, so the k-period map needs no kernel change) for the periods k <= ``max_period``
 that the marched response suggests: the Poincare points z_j, sampled once per period T
 after the march (``max_period`` runs of one period), that return to z_0 after k periods
-(:func:`candidate_periods`). The Floquet multipliers of a period-k orbit are the
+(:func:`candidate_periods`). A fixed point of the k-period map whose least period is
+shorter (the unstable period-1 orbit inside a period-2 one) is refused
+(:func:`least_period`), and the march is extended once by ``settle_cycles`` where Newton
+fell onto it. Where the period-1 orbit found on the way lost stability by period
+doubling (a real multiplier below -1), the march is repeated from that orbit kicked
+along the flip eigenvector (:func:`flip_kick`): a march from the branch's last orbit
+leaves it too slowly. Continuation along a period-k branch solves on the k-period map;
+where the branch has merged into a shorter orbit, that orbit is reported with its own
+period. The Floquet multipliers of a period-k orbit are the
 eigenvalues of the Jacobian of the k-period map (the monodromy over k T). The message
 says which period was found; ``orbit_cycles`` is k T in mesh cycles and ``response``
 is ``period-k``. Where no stable orbit is found, the row is the time-marched response
@@ -509,6 +517,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     iterations = 0
     notes = []
     best = [math.inf]
+    flipped = []  # unstable period-1 orbits found on the way: (u, (mu, mmax, mono))
 
     def attempt(u0, cycles, jac_start):
         """Newton, then the Floquet multipliers from a Jacobian at the orbit."""
@@ -553,10 +562,18 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
             f"the mesh table period {table[2]:g} is not a whole number of mesh cycles")))
     else:
         for z0 in guesses:
-            res, fl = attempt(red_.coords(z0), ncyc * period, jac0)
+            cycles = ncyc * period
+            res, fl = attempt(red_.coords(z0), cycles, jac0)
             jac0 = None
+            if fl is not None and period > 1:
+                j = least_period(pm, res.u, period, ncyc, opts.tol)
+                if j < period:  # a period-k branch that has merged into a shorter orbit
+                    cycles = j * ncyc
+                    res, fl = attempt(res.u, cycles, None)
             if fl is not None and (accept is None or accept(res, fl[1])):
-                return finish(res, fl, ncyc, False, "")
+                return finish(res, fl, cycles, False, "")
+            if fl is not None and cycles == ncyc and not fl[1] < 1.0:
+                flipped.append((res.u.copy(), fl))
             if fl is not None:  # refused by ``accept``
                 notes.append(f"an unstable orbit (floquet_max {fl[1]:.4g}) was refused"
                              if not fl[1] < 1.0 else "an orbit off the continued branch was refused")
@@ -576,34 +593,43 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     why = "; ".join(notes) or "no orbit"
     tried = [1]
     if st == K.OK and red_.ok and ncyc is not None:
-        ks = [1]
+        res, fl = attempt(red_.coords(end), ncyc, None)
+        # after a march the attractor is near: only a stable orbit is the steady state
+        if fl is not None and fl[1] < 1.0:
+            return finish(res, fl, ncyc, True, f"Newton from the first guess failed ({why}); "
+                          f"converged after {marched_note}")
+        if fl is not None:
+            flipped.append((res.u.copy(), fl))
+        origin, kicked = end, ""
         if opts.subharmonic and opts.max_period > 1:
-            ks += candidate_periods(pm, end, ncyc, opts.max_period)
-        for k in ks:
-            if k != 1:
+            kick = flip_kick(flipped)
+            if kick is not None:  # march again, from the flipped orbit kicked off it
+                stm, outm = pm.run(red_.state(kick), 0, settings.settle_cycles)
+                if stm == K.OK:
+                    origin = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+                    kicked = (f" and {settings.settle_cycles} from the unstable period-1 "
+                              "orbit kicked along its flip eigenvector")
+            for k in candidate_periods(pm, origin, ncyc, opts.max_period):
                 tried.append(k)
-            start, more = end, ""
-            for again in (False, True):
-                res, fl = attempt(red_.coords(start), k * ncyc, None)
-                # after a march the attractor is near: only a stable orbit is the steady
-                # state, and on the k-period map only one of least period k
-                short = fl is not None and k > 1 and least_period(pm, res.u, k, ncyc, opts.tol) < k
-                if fl is not None and fl[1] < 1.0 and not short:
-                    msg = (f"Newton from the first guess failed ({why}); converged after "
-                           f"{marched_note}{more}")
-                    if k != 1:
-                        msg += f"; period-{k} (subharmonic) orbit"
-                    return finish(res, fl, k * ncyc, True, msg)
-                if k == 1 or again:
-                    break
-                # Newton on the k-period map from a subharmonic that has not settled yet
-                # can fall onto the unstable shorter orbit inside it (its k-period map is
-                # nearly singular there): march on, then try once more
-                stm, outm = pm.run(start, 0, settings.settle_cycles)
-                if stm != K.OK:
-                    break
-                start = outm[K.R_Y_END:K.R_Y_END + 12].copy()
-                more = f" and {settings.settle_cycles} more"
+                start, more = origin, kicked
+                for again in (False, True):
+                    res, fl = attempt(red_.coords(start), k * ncyc, None)
+                    # on the k-period map only an orbit of least period k
+                    if (fl is not None and fl[1] < 1.0
+                            and least_period(pm, res.u, k, ncyc, opts.tol) == k):
+                        return finish(res, fl, k * ncyc, True,
+                                      f"Newton from the first guess failed ({why}); converged "
+                                      f"after {marched_note}{more}; period-{k} (subharmonic) orbit")
+                    if again:
+                        break
+                    # Newton on the k-period map from a subharmonic that has not settled
+                    # yet can fall onto the unstable shorter orbit inside it (its k-period
+                    # map is nearly singular there): march on, then try once more
+                    stm, outm = pm.run(start, 0, settings.settle_cycles)
+                    if stm != K.OK:
+                        break
+                    start = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+                    more += f" and {settings.settle_cycles} more"
     _totals(rec, pm)
     msg = f"shooting did not converge ({why}); {marched_note} from the starting state"
     if ncyc is not None:
@@ -649,6 +675,31 @@ def candidate_periods(pm: PeriodMap, z0: np.ndarray, ncyc: int, max_period: int)
         close = [min(ks, key=lambda k: d[k - 1])] if ks else []
     close.sort(key=lambda k: d[k - 1])
     return close[:PERIOD_CANDIDATES]
+
+
+#: displacement (energy units) along the flip eigenvector of a period-1 orbit with a
+#: real multiplier below -1, from which the fallback marches again
+FLIP_KICK = 0.3
+
+
+def flip_kick(flipped) -> np.ndarray | None:
+    """The first unstable period-1 orbit in ``flipped`` that lost stability by period
+    doubling (a real multiplier below -1), displaced by FLIP_KICK along the eigenvector
+    of that multiplier, or None. A march from the branch's last orbit leaves such an
+    orbit slowly (by 1.8 % per cycle for System B at 6350 rpm), so after
+    ``settle_cycles`` it is still near it, and Newton on the 2-period map falls back
+    onto it; marching from the kicked state reaches the subharmonic attractor (for B a
+    period-2 orbit far from the period-1 one: the period doubling is subcritical, and
+    Newton from small displacements along the eigenvector returns to the period-1
+    orbit)."""
+    for u, (mu, _, mono) in flipped:
+        w, v = np.linalg.eig(mono)
+        flips = [i for i in range(w.size) if abs(w[i].imag) <= 1e-9 and w[i].real < -1.0]
+        if flips:
+            i = min(flips, key=lambda i: w[i].real)
+            e = np.real(v[:, i])
+            return u + FLIP_KICK * e / np.linalg.norm(e)
+    return None
 
 
 def least_period(pm: PeriodMap, u: np.ndarray, k: int, ncyc: int, tol: float) -> int:

@@ -286,13 +286,19 @@ def test_cli_sweep_writes_branches_and_jumps_and_plots_them(shooting_sweep, tmp_
     path, out = shooting_sweep
     res = runner.invoke(app, ["sweep", str(path), "--threads", "2"])
     assert res.exit_code == 0, res.output
-    assert "jump: A, up branch ends at" in res.output
+    assert "jump: A, up branch 9800 rpm" in res.output
+    # the up branch's last orbit is at 9800 rpm; it ends at a fold located between the
+    # grid speeds (the multiplier +1 crossing), where the sweep jumps
+    assert "branch end: A, up branch, last orbit 9800 rpm: fold at " in res.output
     df = read_results(out)
     assert set(df["branch"].astype(str)) >= {"up", "down"}
-    for col in ("coexisting", "jump", "stable", "floquet_max"):
+    for col in ("coexisting", "jump", "stable", "floquet_max", "response", "branch_end",
+                "branch_end_rpm"):
         assert col in df.columns
     assert df["coexisting"].any() and df["jump"].any()
     assert df.attrs["jump_speeds"] and df.attrs["jump_speeds"][0]["system"] == "A"
+    ends = [e for e in df.attrs["branch_ends"] if e["branch"] == "up"]
+    assert len(ends) == 1 and ends[0]["kind"] == "fold" and 9800 < ends[0]["at_rpm"] < 10000
     assert df.attrs["settings"]["direction"] == "both"
     fig = tmp_path / "jump.png"
     res = runner.invoke(app, ["plot", str(out), "-o", str(fig)])
@@ -325,6 +331,13 @@ def test_plot_shows_branches_stability_and_jumps(both):
     assert "up, stable" in labels and "middle, unstable" in labels
     vlines = {ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_linestyle() == ":"}
     assert {j["rpm"] for j in both.attrs["jump_speeds"]} <= vlines  # jump speeds marked
+    # branch ends: a dashed line at the located speed and its kind at the top
+    dashed = {ln.get_xdata()[0] for ln in ax.get_lines() if ln.get_linestyle() == "--"
+              and len(ln.get_xdata()) == 2 and ln.get_xdata()[0] == ln.get_xdata()[1]}
+    ends = both.attrs["branch_ends"]
+    assert ends and {e["at_rpm"] for e in ends} <= dashed
+    texts = " ".join(t.get_text() for t in ax.texts)
+    assert "up: fold" in texts and "down: torus (NS)" in texts
     import matplotlib.pyplot as plt
 
     plt.close(ax.figure)
@@ -357,3 +370,33 @@ def test_every_converged_row_is_a_closed_orbit_of_the_kernel(system_a, both):
         for group in ([0, 2, 4, 6], [1, 3, 5, 7], [8, 10], [9, 11]):
             scale = np.max(np.abs(z0[group] - base[group])) + 1e-300
             assert np.max(np.abs(zT[group] - z0[group])) <= 1e-4 * scale, (rpm, group)
+
+
+def test_down_sweep_ends_its_branch_at_a_torus_and_jumps_later(system_a):
+    """Issue 12: run down in 50 rpm steps, A's resonant orbit loses stability by a
+    complex pair of multipliers (Neimark-Sacker) between 6450 and 6400 rpm; the
+    response then stays on the high level, with no periodic orbit, and drops to the low
+    branch only between 5900 and 5850 rpm. The branch end is reported at the last
+    orbit (6450 rpm, located where the pair crosses the unit circle), the jump where
+    the amplitude drops -- not at the branch end."""
+    rpm = np.arange(5800.0, 11001.0, 50.0)
+    df = continuation_sweep(system_a, rpm, direction="down", threads=2)
+    w0 = system_a.static_load
+    ends = df.attrs["branch_ends"]
+    assert len(ends) == 1
+    e = ends[0]
+    assert e["branch"] == "down" and e["kind"] == "neimark-sacker" and e["rpm"] == 6450.0
+    assert 6400.0 < e["at_rpm"] < 6450.0
+    mu = complex(e["multiplier_real"], e["multiplier_imag"])
+    assert abs(abs(mu) - 1.0) < 1e-4 and abs(mu.imag) > 0.3
+    row = df[df["rpm"] == 6450.0].iloc[0]
+    assert row["branch_end"] == "neimark-sacker" and row["branch_end_rpm"] == e["at_rpm"]
+    assert not row["jump"]
+    jumps = df.attrs["jump_speeds"]
+    assert [(j["rpm"], j["to_rpm"]) for j in jumps] == [(5900.0, 5850.0)]
+    assert jumps[0]["to_converged"] and jumps[0]["df_pinion_to"] < 0.5 * jumps[0]["df_pinion_from"]
+    torus = df[(df["rpm"] >= 5900.0) & (df["rpm"] <= 6400.0)]
+    assert (~torus["converged"]).all() and (torus["response"] == "failed").all()
+    assert (torus["max_mesh_force"] > 5.0 * w0).all()  # still the high level
+    assert list(df.loc[df["jump"], "rpm"]) == [5900.0]
+    assert df["branch_end"].notna().sum() == 1

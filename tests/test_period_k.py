@@ -128,3 +128,25 @@ def test_bad_max_period_is_refused(value):
     with pytest.raises(ValidationError) as e:
         ShootingOptions(max_period=value)
     assert e.value.key == "shooting.max_period"
+
+
+def test_up_sweep_through_b_subharmonic_band(presets):
+    """Run up through 6200-6600 rpm: the period-1 branch ends by period doubling between
+    6300 and 6350 rpm (multiplier -1 located there); the sweep lands on the stable
+    period-2 orbit (the same as the fresh start's at 6400 rpm) and continues it on the
+    2-period map to 6450 rpm, where that branch ends (a fold of the 2-period map, the
+    subcritical return) and the sweep jumps back to the period-1 orbit."""
+    b = presets["B"]
+    rpm = np.arange(6200.0, 6601.0, 50.0)
+    df = continuation_sweep(b, rpm, direction="up", threads=2).set_index("rpm")
+    assert list(df["response"]) == ["period-1"] * 3 + ["period-2"] * 3 + ["period-1"] * 3
+    assert (df["converged"] & df["stable"]).all()
+    ends = df.attrs["branch_ends"]
+    assert [(e["rpm"], e["kind"]) for e in ends] == [(6300.0, "period-doubling"), (6450.0, "fold")]
+    assert 6300.0 < ends[0]["at_rpm"] < 6350.0 and abs(ends[0]["multiplier_real"] + 1) < 1e-2
+    assert 6450.0 < ends[1]["at_rpm"] < 6500.0
+    assert [(j["rpm"], j["to_rpm"]) for j in df.attrs["jump_speeds"]] == [(6300.0, 6350.0),
+                                                                            (6450.0, 6500.0)]
+    fresh = continuation_sweep(b, [B_SUBHARMONIC_RPM], direction="none", threads=1)
+    assert df.loc[B_SUBHARMONIC_RPM, "df_pinion"] == pytest.approx(fresh["df_pinion"].iloc[0],
+                                                                   rel=1e-5)

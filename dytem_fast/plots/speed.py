@@ -170,13 +170,42 @@ def _segments(sub: pd.DataFrame, speeds: np.ndarray) -> list[pd.DataFrame]:
     return [sub.iloc[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
 
 
+#: how a branch of orbits ends (continuation's ``branch_end``), as labelled in figures
+END_LABELS = {"fold": "fold", "branch-point": "branch point", "period-doubling":
+              "period doubling", "neimark-sacker": "torus (NS)", "ended": "ends"}
+
+
+def _mark_branch_ends(ax, rows: pd.DataFrame, br: str, metric: str, colour) -> None:
+    """The last orbit of each branch of periodic orbits (``branch_end``): a diamond on
+    it and, at the top of the axes, how the branch ends and the located speed (a dashed
+    line there). A branch end is not a jump: after a torus bifurcation the response
+    can stay near the orbit's amplitude (continuation.py)."""
+    if "branch_end" not in rows:
+        return
+    kinds = rows["branch_end"].astype("string")
+    for i in np.flatnonzero(kinds.notna().to_numpy()):
+        kind = str(kinds.iloc[i])
+        x, y = rows["rpm"].iloc[i], rows[metric].iloc[i]
+        at = rows["branch_end_rpm"].iloc[i] if "branch_end_rpm" in rows else np.nan
+        ax.plot([x], [y], "D", ms=4.5, mfc="white", mec=colour, zorder=4)
+        xl = at if np.isfinite(at) else x
+        ax.axvline(xl, color=colour, ls="--", lw=0.7, alpha=0.6)
+        speed = f"{at:.0f} rpm" if np.isfinite(at) else f"after {x:.0f} rpm"
+        # to the right of the line: the high side of a softening resonance curve lies
+        # left of its branch ends
+        ax.text(xl, 0.99, f" {br}: {END_LABELS.get(kind, kind)}\n {speed} ", color=colour,
+                fontsize=7, transform=ax.get_xaxis_transform(), va="top", ha="left")
+
+
 def plot_branches(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear"),
                   title: str | None = None):
     """Dynamic factor against pinion speed for a continuation sweep
     (:func:`dytem_fast.continuation.continuation_sweep`): every branch (up, down, the
     middle orbit), stable orbits solid, unstable ones dashed, rows without a periodic
-    orbit (time-marched) as crosses, and each jump as a dotted arrow from the last speed
-    of its branch to where the sweep lands, with the jump speed marked on the axis.
+    orbit (time-marched) as crosses, each jump (where the amplitude jumps) as a dotted
+    arrow from the last speed before it to where the sweep lands, with its speeds on the
+    axis, and each branch end (the last orbit of a branch: fold, period doubling, torus)
+    as a diamond with its kind and located speed at the top.
     Colours: one per branch for one curve, else one per system / varied value. Returns
     the Figure."""
     fig, axes = _panels(axes, len(metrics), width=6.5, height=4.6)
@@ -214,9 +243,10 @@ def plot_branches(df: pd.DataFrame, axes=None, *, metrics=("df_pinion", "df_gear
                     ax.annotate("", (x1, y1), (x0, y0), arrowprops=dict(
                         arrowstyle="->", ls=":", color=colour, lw=1.2))
                     ax.axvline(x0, color=colour, ls=":", lw=0.8, alpha=0.7)
-                    ax.text(x0, 0.01, f" {br} jump\n {x0:.0f} rpm", color=colour, fontsize=7,
-                            transform=ax.get_xaxis_transform(), va="bottom",
+                    ax.text(x0, 0.01, f" {br} jump\n {x0:.0f}→{x1:.0f} rpm", color=colour,
+                            fontsize=7, transform=ax.get_xaxis_transform(), va="bottom",
                             ha="left" if br == "up" else "right")
+                _mark_branch_ends(ax, rows, br, metric, colour)
             if "kv_iso" in sub and np.isfinite(sub["kv_iso"].to_numpy(float)).any():
                 first = sub.drop_duplicates("rpm").sort_values("rpm")  # K_v: one value per speed
                 ax.plot(first["rpm"], first["kv_iso"], "-.", lw=0.9,
