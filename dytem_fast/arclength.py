@@ -25,10 +25,12 @@ Jacobian of the period map (:meth:`PeriodMap.jacobian`, n runs of k periods), G_
 forward difference in speed (one run); the Jacobian of the last point is the corrector's
 first (chord) matrix and is renewed at an iterate where the residual does not halve.
 The Jacobian at each converged point gives its Floquet multipliers (its eigenvalues) and
-the next tangent (the bordered solve with the right-hand side (0, 1)). Step control:
+the next tangent (the bordered solve with the right-hand side (0, 1)); a corrector
+that needs more than MAX_RENEWALS fresh Jacobians has failed. Step control:
 ds grows by STEP_GROW after a corrector of at most two iterations, shrinks by
 STEP_SHRINK after one of more than four, and is halved and retried where the corrector
-fails (down to ``ds_min``).
+fails (down to ``ds_min``; then the first step and twice it are tried, to step over a
+kink of the period map where a contact grazes).
 
 **Branch ends** (test functions on the multipliers of successive points; Seydel ch. 5,
 Kuznetsov, Elements of Applied Bifurcation Theory, 3rd ed. 2004, ch. 4 and 7):
@@ -66,6 +68,8 @@ SPEED_FD = 1e-3
 STEP_GROW, STEP_SHRINK = 1.4, 0.6
 #: corrector iterations at most per point
 CORRECTOR_ITERATIONS = 10
+#: Jacobian renewals at most per corrector (each costs n + 1 runs)
+MAX_RENEWALS = 3
 #: a multiplier is real when |Im mu| <= COMPLEX_TOL (the finite-difference Jacobian
 #: gives real pairs an imaginary part at round-off)
 COMPLEX_TOL = 1e-7
@@ -208,6 +212,7 @@ def correct(maps: SpeedMaps, a: ArcPoint, ds: float, opts: ShootingOptions) -> A
     x = xp.copy()
     dg, gr = a.dg, a.gr
     last = math.inf
+    renewals = 0
     for it in range(CORRECTOR_ITERATIONS + 1):
         u, rpm = x[:n], x[n] * RPM_UNIT
         if not rpm > 0:
@@ -223,6 +228,9 @@ def correct(maps: SpeedMaps, a: ArcPoint, ds: float, opts: ShootingOptions) -> A
         if it == CORRECTOR_ITERATIONS:
             return None
         if res > 0.5 * last:  # the chord matrix does not contract: renew it here
+            renewals += 1
+            if renewals > MAX_RENEWALS:  # Newton stalls (a kink of the map): give up
+                return None
             jac = maps.jacobian(u, rpm, g)
             if jac is None:
                 return None
@@ -285,30 +293,52 @@ def _outside(mu, kind) -> int:
     return int(np.sum(np.abs(mu[sel]) > 1.0))
 
 
-def crossings(a: ArcPoint, b: ArcPoint) -> list[str]:
-    """Test functions that change sign between two successive points (their kinds). A
+def crossing_kinds(mu_a, mu_b) -> list[str]:
+    """Test functions that change sign between two multiplier sets (their kinds). A
     Neimark-Sacker sign change counts only where the number of complex multipliers
     outside the unit circle changes too (not at a neutral saddle mu1 mu2 = 1 of two real
     ones)."""
     kinds = []
     for kind, fn in TESTS.items():
-        fa, fb = fn(a.multipliers), fn(b.multipliers)
+        fa, fb = fn(mu_a), fn(mu_b)
         if not (np.isfinite(fa) and np.isfinite(fb) and (fa < 0) != (fb < 0)):
             continue
-        if kind == "neimark-sacker" and _outside(a.multipliers, kind) == _outside(b.multipliers, kind):
+        if kind == "neimark-sacker" and _outside(mu_a, kind) == _outside(mu_b, kind):
             continue
         kinds.append(kind)
     return kinds
 
 
+def crossings(a: ArcPoint, b: ArcPoint) -> list[str]:
+    """Test functions that change sign between two successive points (their kinds)."""
+    return crossing_kinds(a.multipliers, b.multipliers)
+
+
+def interpolate_crossing(kind: str, rpm_a: float, mu_a, rpm_b: float, mu_b):
+    """(speed, multiplier) of the crossing of ``kind`` between two orbits of one branch
+    at speeds rpm_a and rpm_b, by linear interpolation of its test function; the
+    multiplier is the crossing one of the orbit nearer the crossing."""
+    fn = TESTS[kind]
+    fa, fb = fn(mu_a), fn(mu_b)
+    w = fa / (fa - fb)
+    # the crossing multiplier of the side where it is nearest its critical value (a pair
+    # can turn real between the two orbits, so the nearer side may have none)
+    cands = [_crossing_multiplier(kind, mu) for mu in (mu_a, mu_b)]
+    target = {"fold": lambda z: abs(z - 1.0), "period-doubling": lambda z: abs(z + 1.0),
+              "neimark-sacker": lambda z: abs(abs(z) - 1.0)}[kind]
+    dist = [target(z) if np.isfinite(z) else math.inf for z in cands]
+    return float(rpm_a + w * (rpm_b - rpm_a)), cands[int(np.argmin(dist))]
+
+
 def locate(maps: SpeedMaps, a: ArcPoint, b: ArcPoint, kind: str, opts: ShootingOptions,
-           prev: ArcPoint | None = None, after: int = 0) -> BranchEnd:
-    """Locate the crossing of ``kind`` between points a and b (module docstring)."""
+           prev: ArcPoint | None = None, after: int = 0, refine: int = REFINE) -> BranchEnd:
+    """Locate the crossing of ``kind`` between points a and b (module docstring), with
+    ``refine`` regula-falsi correctors."""
     fn = TESTS[kind]
     lo, hi = a, b
     flo, fhi = fn(lo.multipliers), fn(hi.multipliers)
     best = lo if abs(flo) <= abs(fhi) else hi
-    for _ in range(REFINE):
+    for _ in range(refine):
         w = flo / (flo - fhi)
         if not 0.0 < w < 1.0:
             break
@@ -358,12 +388,16 @@ class Arc:
 def trace(maps: SpeedMaps, first: ArcPoint, *, rpm_min: float, rpm_max: float,
           ds: float, ds_min: float | None = None, ds_max: float | None = None,
           max_points: int = 400, opts: ShootingOptions | None = None,
-          stop_at_end: bool = False, stop=None) -> Arc:
+          stop_at_end: bool = False, stop=None, refine: int = REFINE,
+          step_over: bool = True) -> Arc:
     """Follow the branch from ``first`` (a converged ArcPoint whose tangent points the
     way to go) until the speed leaves [rpm_min, rpm_max], ``max_points`` are taken, the
     corrector fails at ``ds_min``, or (``stop_at_end``) the first branch end is located.
-    ``stop``: an optional threading.Event read before each point."""
+    ``stop``: an optional threading.Event read before each point. ``refine``:
+    regula-falsi correctors per located crossing. ``step_over``: where the corrector
+    fails at the smallest step, try the first step and twice it before giving up."""
     opts = opts or ShootingOptions()
+    ds0 = ds
     ds_min = ds / 64 if ds_min is None else ds_min
     ds_max = 8 * ds if ds_max is None else ds_max
     pts = [first]
@@ -375,17 +409,29 @@ def trace(maps: SpeedMaps, first: ArcPoint, *, rpm_min: float, rpm_max: float,
             break
         a = pts[-1]
         b = correct(maps, a, ds, opts)
-        if b is None:
+        if b is None and ds * 0.5 >= ds_min:
             ds *= 0.5
-            if ds < ds_min:
-                reason = "the corrector failed at the smallest step"
-                break
             continue
+        if b is None and not step_over:
+            reason = "the corrector failed at the smallest step"
+            break
+        if b is None:
+            # the corrector fails at every small step: the period map is not smooth here
+            # (e.g. a contact that grazes: a switch appears in the cycle), and Newton
+            # stalls on its kink; step over it with the first step, then twice that
+            for far in (ds0, 2 * ds0):
+                b = correct(maps, a, far, opts)
+                if b is not None:
+                    ds = far
+                    break
+            if b is None:
+                reason = "the corrector failed at the smallest step and at longer ones"
+                break
         ds = min(ds_max, ds * STEP_GROW) if b.iterations <= 2 else (
             max(ds_min, ds * STEP_SHRINK) if b.iterations > 4 else ds)
         for kind in crossings(a, b):
             ends.append(locate(maps, a, b, kind, opts, pts[-2] if len(pts) > 1 else None,
-                               len(pts) - 1))
+                               len(pts) - 1, refine))
         pts.append(b)
         if not rpm_min <= b.rpm <= rpm_max:
             reason = "the speed left the range"

@@ -102,9 +102,12 @@ BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
 JUMP_AMPLITUDE = 0.25
 JUMP_CONTRAST = 2.5
 #: points of the arclength continuation that locates a branch end at most (between the
-#: last orbit of the branch and the next speed, in steps of a quarter of the speed step
-#: and up to half of it; near a fold the steps shrink)
+#: last orbit of the branch and the next speed, in steps of a quarter to a half of the
+#: speed step; near a fold the steps shrink) and its regula-falsi refinements (each a corrector and a
+#: Jacobian: one keeps the cost near that of a few continued points; the speed is then
+#: good to a few rpm on 50 rpm steps)
 END_POINTS = 40
+END_REFINE = 1
 #: speed segments: a branch is cut into segments, run in parallel, until the sweep has
 #: at least this many tasks (so that 8 cores have work even for one line)...
 SEGMENT_TASKS = 8
@@ -231,7 +234,7 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
             row = _Row(int(i), branch, res, False, u_new)
             if ended:
                 prev.end, prev.end_rpm, prev.end_mu = _branch_end(
-                    grid, prev, rpm, settings, opts, pool, red, table)
+                    grid, prev, rpm, res, pred, tol, settings, opts, pool, red, table)
                 hist_u, hist_r = [], []
             before = out_rows[-2] if len(out_rows) >= 2 else None
             if (ended or not _on_branch(prev)) and _jumps(grid, before, prev, row):
@@ -275,22 +278,42 @@ def _jumps(grid, before: _Row | None, prev: _Row, row: _Row) -> bool:
     return bool(not np.isfinite(d_before) or d > JUMP_CONTRAST * d_before)
 
 
-def _branch_end(grid, prev: _Row, rpm_next: float, settings: Settings, opts: ShootingOptions,
-                pool, red, table) -> tuple[str, float, complex]:
-    """How the branch of orbits whose last orbit is ``prev`` ends before ``rpm_next``:
-    pseudo-arclength continuation (:mod:`dytem_fast.arclength`) from that orbit towards
-    the next speed, in steps of a quarter to a half of the speed step (END_POINTS at
-    most), until
-    a multiplier crossing is located: (kind, speed, crossing multiplier), or ("ended",
-    NaN, NaN) where none is within 1.5 speed steps (e.g. the next orbit was refused as
-    off the branch). The runs are not counted in the rows' counters."""
-    from .arclength import RPM_UNIT, SpeedMaps, start_point, trace
+def _branch_end(grid, prev: _Row, rpm_next: float, res: Outcome, pred, tol: float,
+                settings: Settings, opts: ShootingOptions, pool, red,
+                table) -> tuple[str, float, complex]:
+    """How the branch of orbits whose last orbit is ``prev`` ends before ``rpm_next``
+    (``res``: the solve there; ``pred``, ``tol``: the predicted orbit and the
+    continuation distance). Returns (kind, speed, crossing multiplier):
+
+    * where Newton at the next speed found the branch's orbit but refused it as
+      unstable (``res.refused``, within ``tol`` of the prediction), the kind is the test
+      function (:mod:`dytem_fast.arclength`) that changed sign between the two orbits'
+      multipliers (a real +1 crossing with an orbit on both sides is a branch point,
+      not a fold), located by linear interpolation of it between the two speeds: no
+      extra runs;
+    * else (no orbit of the branch beyond: a fold), pseudo-arclength continuation from
+      the last orbit towards the next speed, in steps of a quarter of the speed step (up
+      to a half, down to 1/256; END_POINTS at most, END_REFINE regula-falsi
+      refinements), until a
+      crossing is located; its runs are added to the counters of ``prev`` (System A's
+      fold: 140 one-period runs on 50 rpm steps, 221 on 250 rpm steps, the cost of 11
+      and 17 continued points);
+    * ("ended", NaN, NaN) where neither finds one (e.g. the corrector stalls where the
+      period map is not smooth: a contact that grazes)."""
+    from .arclength import (RPM_UNIT, SpeedMaps, crossing_kinds, interpolate_crossing,
+                            start_point, trace)
 
     nan = (math.nan, complex(math.nan))
     orbit = prev.out.orbit
     if orbit is None or prev.u is None:
         return ("ended", *nan)
     rpm0 = float(grid.labels["rpm"].to_numpy()[prev.index])
+    for u, mu, cycles in res.refused:
+        if cycles == orbit.cycles and float(np.linalg.norm(u - pred)) <= tol:
+            kinds = crossing_kinds(orbit.multipliers, mu)
+            if kinds:
+                at, mult = interpolate_crossing(kinds[0], rpm0, orbit.multipliers, rpm_next, mu)
+                return ("branch-point" if kinds[0] == "fold" else kinds[0], at, mult)
     delta = rpm_next - rpm0
     maps = SpeedMaps(grid.point_params(prev.index), table, settings, red, orbit.cycles, rpm0,
                      opts.fd_step, pool)
@@ -299,12 +322,23 @@ def _branch_end(grid, prev: _Row, rpm_next: float, settings: Settings, opts: Sho
         return ("ended", *nan)
     ds = abs(delta) / RPM_UNIT / 4.0
     lo, hi = min(rpm0, rpm_next) - 0.5 * abs(delta), max(rpm0, rpm_next) + 0.5 * abs(delta)
-    arc = trace(maps, a, rpm_min=lo, rpm_max=hi, ds=ds, ds_max=2 * ds, max_points=END_POINTS,
-                opts=opts, stop_at_end=True)
+    arc = trace(maps, a, rpm_min=lo, rpm_max=hi, ds=ds, ds_max=2 * ds,
+                max_points=END_POINTS,
+                opts=opts, stop_at_end=True, refine=END_REFINE, step_over=False)
+    _count_into(prev.out.red, maps.counter)
     if not arc.ends:
         return ("ended", *nan)
     e = arc.ends[0]
     return (e.kind, float(e.rpm), complex(e.multiplier))
+
+
+def _count_into(red: np.ndarray, pm) -> None:
+    """Add the run counters of ``pm`` (a PeriodMap) to a row's reductions."""
+    red[K.R_STEPS] += pm.steps
+    red[K.R_REJECTED] += pm.rejected
+    red[K.R_NFEV] += pm.nfev
+    red[K.R_EVENTS] += pm.events
+    red[K.R_MAX_ERR] = max(float(red[K.R_MAX_ERR]), pm.max_err)
 
 
 def _segments(n_tasks: int, n_rpm: int, segments: int | None) -> int:

@@ -100,6 +100,7 @@ Everything here is plain Python around the kernel; the kernel itself never raise
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -471,6 +472,8 @@ class Outcome:
     message: str
     history: np.ndarray | None = None
     runs: int = 0
+    #: orbits found from the guesses but refused by ``accept``: (u, multipliers, cycles)
+    refused: list = dataclasses.field(default_factory=list)
 
     @property
     def cycles(self) -> int:
@@ -518,6 +521,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     notes = []
     best = [math.inf]
     flipped = []  # unstable period-1 orbits found on the way: (u, (mu, mmax, mono))
+    refused = []  # orbits from the guesses refused by ``accept`` (Outcome.refused)
 
     def attempt(u0, cycles, jac_start):
         """Newton, then the Floquet multipliers from a Jacobian at the orbit."""
@@ -555,7 +559,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
                                             f"recorded over its period of {cycles} cycles") if x)
         _totals(rec, pm)
         return Outcome(rec, st, True, iterations, res.residual, mmax, bool(mmax < 1.0), orbit,
-                       state, marched, message, hist, pm.runs)
+                       state, marched, message, hist, pm.runs, refused)
 
     if not red_.ok or ncyc is None:
         notes.append("shooting not possible: " + (red_.reason or (
@@ -572,6 +576,8 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
                     res, fl = attempt(res.u, cycles, None)
             if fl is not None and (accept is None or accept(res, fl[1])):
                 return finish(res, fl, cycles, False, "")
+            if fl is not None:
+                refused.append((res.u.copy(), fl[0], cycles))
             if fl is not None and cycles == ncyc and not fl[1] < 1.0:
                 flipped.append((res.u.copy(), fl))
             if fl is not None:  # refused by ``accept``
@@ -583,7 +589,8 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
         rec = np.full(settings.reduction_size, np.nan)
         _totals(rec, pm)
         return Outcome(rec, K.NON_FINITE, False, iterations, best[0], math.nan, None, None,
-                       march_from, False, "shooting failed: " + "; ".join(notes), hist, pm.runs)
+                       march_from, False, "shooting failed: " + "; ".join(notes), hist, pm.runs,
+                       refused)
     # --- fallback: time march from march_from, then try to polish the end state
     if hist is not None:
         hist[:] = 0.0
@@ -636,7 +643,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
         msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
                 + " cycles found)")
     return Outcome(rec, st, False, iterations, best[0], math.nan, None, None, end, True, msg,
-                   hist, pm.runs)
+                   hist, pm.runs, refused)
 
 
 def poincare_points(pm: PeriodMap, z0: np.ndarray, ncyc: int, count: int) -> np.ndarray | None:

@@ -143,7 +143,8 @@ def test_up_sweep_through_b_subharmonic_band(presets):
     assert (df["converged"] & df["stable"]).all()
     ends = df.attrs["branch_ends"]
     assert [(e["rpm"], e["kind"]) for e in ends] == [(6300.0, "period-doubling"), (6450.0, "fold")]
-    assert 6300.0 < ends[0]["at_rpm"] < 6350.0 and abs(ends[0]["multiplier_real"] + 1) < 1e-2
+    # located by interpolation between the two orbits: the multiplier is the one beside it
+    assert 6300.0 < ends[0]["at_rpm"] < 6350.0 and abs(ends[0]["multiplier_real"] + 1) < 0.05
     assert 6450.0 < ends[1]["at_rpm"] < 6500.0
     assert [(j["rpm"], j["to_rpm"]) for j in df.attrs["jump_speeds"]] == [(6300.0, 6350.0),
                                                                             (6450.0, 6500.0)]
