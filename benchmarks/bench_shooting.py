@@ -24,7 +24,8 @@ import numpy as np
 import _common as C
 
 TARGET_SPEEDUP = 5.0
-GROSS_STEP_RATIO = 2.5  # below this the shooting path has regressed badly (quick: 3.9)
+GROSS_STEP_RATIO = 2.5  # below this the shooting path has regressed badly (quick: 2.63;
+# 3.9 before issue 12 located the branch end: the quick line has one fold in 17 points)
 DF_TOLERANCE = 0.01
 UNIQUE_RTOL = 1e-4  # up and down orbits equal (Newton tol 1e-6 in the energy norm)
 LONG_SETTLE = 1600

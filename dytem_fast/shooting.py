@@ -622,12 +622,12 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
                 for again in (False, True):
                     res, fl = attempt(red_.coords(start), k * ncyc, None)
                     # on the k-period map only an orbit of least period k
-                    if (fl is not None and fl[1] < 1.0
-                            and least_period(pm, res.u, k, ncyc, opts.tol) == k):
+                    short = fl is not None and least_period(pm, res.u, k, ncyc, opts.tol) < k
+                    if fl is not None and fl[1] < 1.0 and not short:
                         return finish(res, fl, k * ncyc, True,
                                       f"Newton from the first guess failed ({why}); converged "
                                       f"after {marched_note}{more}; period-{k} (subharmonic) orbit")
-                    if again:
+                    if again or not short:
                         break
                     # Newton on the k-period map from a subharmonic that has not settled
                     # yet can fall onto the unstable shorter orbit inside it (its k-period
@@ -668,8 +668,9 @@ def candidate_periods(pm: PeriodMap, z0: np.ndarray, ncyc: int, max_period: int)
     to z_0 after k periods closer than PERIOD_RETURN of their spread max_j |z_j - z_0|;
     by increasing return distance, at most PERIOD_CANDIDATES of them. A period-k
     response returns after k, 2k, ...: only the smallest of a chain of multiples is
-    kept. Where no period qualifies, the one that returns closest is tried (the old
-    period-2 try generalised), so that a slowly settling subharmonic is not missed."""
+    kept. Where no period qualifies (a quasi-periodic or chaotic response, or one far
+    from settled), period 2 is tried, as before issue 12 (a Newton attempt on a long
+    map for a response with no period is costly: k-period Jacobians)."""
     pts = poincare_points(pm, z0, ncyc, max_period)
     if pts is None:
         return []
@@ -679,7 +680,7 @@ def candidate_periods(pm: PeriodMap, z0: np.ndarray, ncyc: int, max_period: int)
     close = [k for k in ks if d[k - 1] <= PERIOD_RETURN * spread
              and not any(k % j == 0 and d[j - 1] <= PERIOD_RETURN * spread for j in range(2, k))]
     if not close:
-        close = [min(ks, key=lambda k: d[k - 1])] if ks else []
+        close = [2] if max_period >= 2 else []
     close.sort(key=lambda k: d[k - 1])
     return close[:PERIOD_CANDIDATES]
 

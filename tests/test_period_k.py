@@ -89,17 +89,21 @@ def _dte_history(system, rpm, z0, n_settle, n_record):
     return dte, dte[::st.points_per_cycle]
 
 
-def test_long_time_march_agrees_with_the_period_two_orbit(presets, b_subharmonic):
-    """A time march of 1500 mesh cycles from the static state (no shooting; the slowest
-    decay of the period-2 orbit, floquet_max 0.87 per two cycles, leaves < 1e-40 of the
-    start) settles onto the shooting orbit: max DTE within 1e-4 relative, and its
-    Poincare points alternate between the orbit's two."""
+@pytest.mark.parametrize("rpm", [6350.0, B_SUBHARMONIC_RPM, 6450.0])
+def test_long_time_march_agrees_with_the_period_two_orbit(presets, rpm):
+    """Each period-2 orbit of B's subharmonic band against a time march of 1500 mesh
+    cycles from the static state (no shooting; the slowest decay of the orbits,
+    floquet_max 0.81-0.94 per two cycles, leaves < 1e-18 of the start): max and min DTE
+    within 1e-4 relative, and the march's Poincare points alternate between the orbit's
+    two."""
     s = presets["B"]
-    row = b_subharmonic.iloc[0]
-    z_orbit = b_subharmonic.attrs["orbit_states"][0]
-    orbit_dte, orbit_pts = _dte_history(s, B_SUBHARMONIC_RPM, z_orbit, 0, 2)
+    sweep = continuation_sweep(s, [rpm], direction="none", threads=2)
+    row = sweep.iloc[0]
+    assert row["response"] == "period-2" and row["stable"]
+    z_orbit = sweep.attrs["orbit_states"][0]
+    orbit_dte, orbit_pts = _dte_history(s, rpm, z_orbit, 0, 2)
     base = initial_state(s, Settings(start="steady"))
-    march_dte, march_pts = _dte_history(s, B_SUBHARMONIC_RPM, base, 1500, 20)
+    march_dte, march_pts = _dte_history(s, rpm, base, 1500, 20)
     assert march_dte.max() == pytest.approx(orbit_dte.max(), rel=1e-4)
     assert march_dte.min() == pytest.approx(orbit_dte.min(), rel=1e-4)
     pp = orbit_dte.max() - orbit_dte.min()
