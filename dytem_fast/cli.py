@@ -132,6 +132,11 @@ def modes(system: str = typer.Argument(..., help="Preset name (ozguven1991-A .. 
             typer.echo(f"{i + 1:>4} {0.0:>14.1f} {0.0:>11.2f} {'-':>18} {'-':>20}  rigid-body rotation")
             continue
         typer.echo(f"{i + 1:>4} {w:>14.1f} {w / 2 / np.pi:>11.2f} {n_mesh[i]:>18.0f} {n_half[i]:>20.0f}  {dof}")
+    from .modes import modal_damping
+
+    w_d, zeta = modal_damping(sys_)
+    typer.echo("damping ratios (damped modes, state-space eigenvalues): " + ", ".join(
+        f"{w:.1f} rad/s {100 * z:.3g} %" for w, z in zip(w_d, zeta)))
     from .iso6336 import iso_view
 
     view = iso_view(sys_)
@@ -319,6 +324,52 @@ def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chu
                    f"{'' if j['to_converged'] else ', no periodic orbit'})")
 
 
+def _march_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_points, layout):
+    """`dytem sweep` of a file with ``march`` in [settings]: a time-marched run-up /
+    run-down, each speed from the last one's end state (dytem_fast.runup); one Parquet
+    file with a ``branch`` column."""
+    from .config import MAX_POINTS_WITHOUT_CONFIRMATION
+    from .errors import ValidationError
+    from .results import to_table, write_atomic
+    from .store import REFERENCE_CYCLES, _systems_provenance, work_units
+    from .sweeper import sweep as run
+
+    for name, value, given in (("--scheduler", scheduler, scheduler is not None),
+                               ("--resume", resume, resume),
+                               ("--chunk-points", chunk_points, chunk_points is not None),
+                               ("--layout", layout, layout not in ("auto", "file"))):
+        if given:
+            raise ValidationError(name, value, "not supported for a run-up / run-down (march): "
+                                  "its chains run on this machine's threads and write one file")
+    if out.suffix != ".parquet":
+        raise ValidationError("output", str(out), "results are written as a .parquet file")
+    if out.is_dir():
+        raise ValidationError("output", str(out), "is a folder; a run-up / run-down writes one file")
+    chains = 2 if spec.march == "both" else 1
+    if chains * max(spec.n_points, work_units(spec)) > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
+        typer.echo(printable(f"error: {spec.path}: {chains * spec.n_points} points, "
+                             f"{chains * work_units(spec):.3g} points' work of {REFERENCE_CYCLES} mesh "
+                             f"cycles (limit without --yes: {MAX_POINTS_WITHOUT_CONFIRMATION}); rerun "
+                             "with --yes to start"), err=True)
+        raise typer.Exit(2)
+    bar, update = _progress_bar()
+    t0 = time.perf_counter()
+    with bar or contextlib.nullcontext():
+        df = run(spec.systems, spec.rpm, vary=spec.vary, method=spec.methods, model=spec.models,
+                 march=spec.march, threads=threads, progress=update, **spec.settings)
+    wall = time.perf_counter() - t0
+    meta = {"march": spec.march, "systems": _systems_provenance(spec), "sweep_path": str(spec.path)}
+    write_atomic(to_table(df, spec.text, dict(spec.settings, march=spec.march), extra=meta), out)
+    failed = int((df["status"].astype(str) != "ok").sum())
+    typer.echo(f"{printable(spec.title)}: {len(df)} rows (march {spec.march}) in {wall:.1f} s, "
+               f"{failed} failed -> {printable(out)}")
+    if "response" in df.columns:
+        for (system, branch), part in df.groupby(["system", "branch"], observed=True, sort=False):
+            counts = part["response"].value_counts()
+            kinds = ", ".join(f"{k} {n}" for k, n in counts.items() if n)
+            typer.echo(printable(f"  {system} {branch}: {kinds}"))
+
+
 @app.command()
 @_guard
 def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
@@ -351,6 +402,9 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
     if spec.continuation is not None:  # issue 7: start = "shooting" (see _continuation_sweep)
         return _continuation_sweep(spec, out, threads=threads, yes=yes, scheduler=scheduler,
                                    resume=resume, chunk_points=chunk_points, layout=layout)
+    if spec.march is not None:  # issue 12: a time-marched run-up / run-down (see _march_sweep)
+        return _march_sweep(spec, out, threads=threads, yes=yes, scheduler=scheduler,
+                            resume=resume, chunk_points=chunk_points, layout=layout)
 
     def confirm(est) -> bool:
         if yes:
@@ -538,8 +592,8 @@ def plot(results: Path = typer.Argument(..., help="Results file or dataset folde
          x: str = typer.Option("rpm", "--x", help="Speed axis: rpm (pinion speed) or resonance_ratio (ISO 6336-1 N = n1/n_E1)."),
          kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors."),
          iso_axis: bool = typer.Option(True, "--iso-axis/--no-iso-axis", help="The ISO 6336-1 resonance ratio n1/n_E1 as a second speed axis (where the results have one n_E1)."),
-         kind: str = typer.Option("auto", "--kind", help="auto, factors, heatmap, branches, orders (order amplitudes against speed) or waterfall (order spectrum of each speed)."),
-         signal: str = typer.Option("dte", "--signal", help="Orders and waterfall: dte (µm) or force (mesh force, N)."),
+         kind: str = typer.Option("auto", "--kind", help="auto, factors, heatmap, branches, orders (order amplitudes against speed), waterfall (order spectrum of each speed) or bifurcation (Poincaré samples against speed, coloured by response type)."),
+         signal: str = typer.Option("dte", "--signal", help="Orders, waterfall and bifurcation: dte (µm) or force (mesh force)."),
          orders: Optional[str] = typer.Option(None, "--orders", help="Orders: the mesh orders drawn, e.g. 0.5,1,2,3 (default)."),
          critical: Optional[str] = typer.Option(None, "--critical", help="Preset or system file: mark its Campbell critical speeds (orders 1, 2, 3; modes with >= 5 % mesh energy)."),
          force: bool = typer.Option(False, "--force", help="Replace an existing figure file that dytem_fast did not write.")):

@@ -49,7 +49,9 @@ from .units import to_si
 MESH_KINDS = ("rectangular", "sinusoid", "file", "geometry")
 SETTINGS_KEYS = ("method", "model", "start", "settle_cycles", "record_cycles", "points_per_cycle",
                  "solver", "rtol", "atol", "substeps", "max_step", "max_steps",
-                 "locate_switches", "breakpoints", "orders")
+                 "locate_switches", "breakpoints", "orders", "poincare", "max_period")
+#: [settings] key of a time-marched run-up / run-down (issue 12, dytem_fast.runup)
+MARCH_KEY = "march"
 #: [settings] keys of continuation sweeps by shooting (issue 7, dytem_fast.continuation)
 CONTINUATION_KEYS = ("direction", "middle", "segments", "shooting")
 #: the grid-size limit above which the CLI asks for --yes
@@ -421,6 +423,9 @@ class SweepSpec:
     continuation: dict | None = None
     #: case name -> {"system_file", "text"} of the cases given by a system file (provenance)
     system_sources: dict = field(default_factory=dict)
+    #: issue 12: "up", "down" or "both" for a time-marched run-up / run-down
+    #: (dytem_fast.runup); None otherwise
+    march: str | None = None
 
     @property
     def n_points(self) -> int:
@@ -501,9 +506,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if not isinstance(settings, dict):
         raise ValidationError("settings", settings, "must be a table")
     for key in settings:
-        if key not in SETTINGS_KEYS + CONTINUATION_KEYS:
+        known = SETTINGS_KEYS + CONTINUATION_KEYS + (MARCH_KEY,)
+        if key not in known:
             raise ValidationError(f"settings.{key}", settings[key],
-                                  f"unknown key; known: {', '.join(SETTINGS_KEYS + CONTINUATION_KEYS)}")
+                                  f"unknown key; known: {', '.join(known)}")
         if isinstance(settings[key], bool) and key not in ("locate_switches", "breakpoints", "middle"):
             raise ValidationError(f"settings.{key}", settings[key], "must be a number or a name, not true/false")
     cases = data.get("case")
@@ -572,12 +578,13 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if continuation is not None and np.unique(rpm).size != rpm.size:  # continuation steps along speed
         raise ValidationError("rpm", data["rpm"], "a sweep by shooting needs distinct speeds "
                                                   "(a speed given twice)")
+    march = _march_setting(settings, continuation, rpm, data.get("rpm"))
     run_settings = {k: v for k, v in settings.items()
-                    if k not in ("model", "method") + CONTINUATION_KEYS}
+                    if k not in ("model", "method", MARCH_KEY) + CONTINUATION_KEYS}
     if continuation is not None:
         run_settings["start"] = "shooting"
     spec = SweepSpec(path, text, title, output, systems, models, methods, rpm, vary, run_settings,
-                     continuation, sources)
+                     continuation, sources, march)
     # validate the settings and the varied values now (each value once, not every grid
     # variant: build_grid checks every point before any work, and 10^6-point grids load fast)
     from .kernel.pack import Settings
@@ -615,6 +622,25 @@ def _some_values(vals: list) -> list:
     if not isinstance(vals[0], tuple):
         out += [min(vals), max(vals)]
     return out
+
+
+def _march_setting(settings: dict, continuation, rpm: np.ndarray, rpm_spec) -> str | None:
+    """The ``march`` key of [settings] (issue 12), validated: None when absent."""
+    if MARCH_KEY not in settings:
+        return None
+    march = settings[MARCH_KEY]
+    if continuation is not None:
+        raise ValidationError(f"settings.{MARCH_KEY}", march, "is a time-marched run-up / run-down; "
+                              'a sweep by shooting (start = "shooting", direction) continues '
+                              "along speed already")
+    from .runup import check_march
+
+    try:
+        check_march(march, rpm)
+    except ValidationError as exc:
+        key = f"settings.{MARCH_KEY}" if exc.key == MARCH_KEY else exc.key
+        raise ValidationError(key, march if exc.key == MARCH_KEY else rpm_spec, exc.rule) from None
+    return march
 
 
 def _continuation_settings(settings: dict) -> dict | None:

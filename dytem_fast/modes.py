@@ -67,3 +67,21 @@ def resonance_speeds(system: GearSystem, omega: np.ndarray) -> tuple[np.ndarray,
     f = np.asarray(omega) / (2 * np.pi)
     n_mesh = 60.0 * f / system.teeth_pinion
     return n_mesh, 0.5 * n_mesh
+
+
+def modal_damping(system: GearSystem, mesh_stiffness: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(natural frequencies |lambda| in rad/s, damping ratios -Re(lambda) / |lambda|) of the
+    damped linearised model (issue 12), one per oscillatory mode in ascending frequency:
+    the eigenvalues lambda of the first-order form [[0, I], [-M^-1 K, -M^-1 C]] with
+    Im(lambda) > 0 (C with the mesh damping at ``mesh_stiffness``; the rigid-body and any
+    overdamped modes have none). For light damping |lambda| is the undamped frequency of
+    :func:`modes` to O(zeta^2) (Meirovitch, Elements of Vibration Analysis, 1986, 4.12)."""
+    M, K, C = matrices(system, mesh_stiffness)
+    minv = np.diag(1.0 / np.diag(M))
+    n = M.shape[0]
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ K, -minv @ C]])
+    lam = np.linalg.eigvals(a)
+    lam = lam[lam.imag > 1e-9 * np.abs(lam).max()]
+    lam = lam[np.argsort(np.abs(lam))]
+    w = np.abs(lam)
+    return w, -lam.real / w

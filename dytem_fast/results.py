@@ -91,13 +91,26 @@ def table_digest(table) -> tuple[str, dict]:
         h = hashlib.sha256()
         typ = col.type.value_type if pa.types.is_dictionary(col.type) else col.type
         # large_string and string (pandas writes one, Parquet reads back the other) are one type
-        h.update(f"{name}\0{str(typ).replace('large_', '')}\0{len(col)}\0".encode())
+        # a list's item field is named "item" by pandas and "element" by Parquet readers
+        tname = (f"list<{typ.value_type}>" if pa.types.is_list(typ) or pa.types.is_large_list(typ)
+                 else str(typ)).replace('large_', '')
+        h.update(f"{name}\0{tname}\0{len(col)}\0".encode())
         arr = col.combine_chunks() if col.num_chunks != 1 else col.chunk(0)
         if pa.types.is_dictionary(arr.type):
             arr = arr.dictionary_decode()
         mask = np.asarray(arr.is_null())
         h.update(np.packbits(mask).tobytes())
-        if pa.types.is_string(typ) or pa.types.is_large_string(typ):
+        if pa.types.is_list(typ) or pa.types.is_large_list(typ):
+            # list columns (issue 12: the Poincare samples of a point): the list lengths
+            # and the values as stored (nulls inside the lists by their mask)
+            offsets = np.asarray(arr.offsets, dtype=np.int64)
+            h.update(np.diff(offsets).tobytes())
+            values = arr.flatten()
+            vmask = np.asarray(values.is_null())
+            h.update(np.packbits(vmask).tobytes())
+            filled = values if not vmask.any() else pc.fill_null(values, pa.scalar(0, values.type))
+            h.update(np.ascontiguousarray(filled.to_numpy(zero_copy_only=False)).tobytes())
+        elif pa.types.is_string(typ) or pa.types.is_large_string(typ):
             vals = pc.fill_null(arr, "").to_pylist()
             h.update("\0".join(vals).encode("utf-8", "surrogatepass"))
         else:

@@ -202,6 +202,17 @@ def grid_of(spec):
                       method=spec.methods, model=spec.models)
 
 
+def hashed_settings(settings) -> dict:
+    """The settings that enter the content hash: all of them, less the Poincare settings
+    (issue 12) where they are at their defaults (off), so that the hashes of sweeps from
+    before them, which cannot ask for Poincare samples, do not change."""
+    d = dataclasses.asdict(settings)
+    for key, default in (("poincare", 0), ("max_period", 8)):
+        if d.get(key) == default:
+            d.pop(key)
+    return d
+
+
 def content_hash(text: str, grid) -> str:
     """sha256 over the sweep text, the version, the settings and every kernel input."""
     import pandas as pd
@@ -211,7 +222,7 @@ def content_hash(text: str, grid) -> str:
     h = hashlib.sha256()
     h.update(f"dytem_fast-store-{FORMAT}\0{__version__}\0".encode())
     h.update(text.encode())
-    h.update(json.dumps(dataclasses.asdict(grid.settings), sort_keys=True, default=str).encode())
+    h.update(json.dumps(hashed_settings(grid.settings), sort_keys=True, default=str).encode())
     for arr in (grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id, grid.vw0,
                 grid.vstatic, grid.vomega, *grid.tables):
         a = np.ascontiguousarray(np.asarray(arr))

@@ -231,6 +231,7 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
             vtable.append(table_index[id(mesh)])
             vw0.append(sys_.static_load)
             vstatic.append(static_maxima(mesh, settings.points_per_cycle))
+            check_poincare_window(mesh.period, settings)
             viso.append(iso_view(sys_))
             f = sys_.teeth_pinion * rpm_arr / 60.0  # GearSystem.mesh_frequency, vectorised
             fmesh.append(f)
@@ -243,6 +244,23 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
                 np.array(vparams), np.array(vy0s), np.array(vtable, dtype=np.int64),
                 np.array(vw0), np.array(vstatic, dtype=float), np.array(vomega),
                 _concat_tables(tables), settings, tuple(viso))
+
+
+def excitation_period_cycles(period: float) -> int:
+    """The Poincare sampling interval of a mesh table of ``period`` mesh cycles: the
+    table period where it is a whole number of cycles (the hunting period), else one
+    mesh cycle (as dopri5.sample_poincare)."""
+    n = int(period + 0.5)
+    return n if n >= 1 and abs(period - n) <= 1e-9 * period else 1
+
+
+def check_poincare_window(period: float, settings: Settings) -> None:
+    """The recording window must hold ``poincare`` excitation periods."""
+    n = excitation_period_cycles(period)
+    if settings.poincare * n > settings.record_cycles:
+        raise ValidationError("poincare", settings.poincare, f"x the excitation period ({n} mesh "
+                              f"cycles: the mesh table's period) must be <= record_cycles "
+                              f"({settings.record_cycles})")
 
 
 def _concat_tables(tables):
@@ -344,7 +362,38 @@ def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFra
     m = metrics_from_reductions(red[ran], st, grid.w0[ran], grid.static[ran])
     m.update(order_amplitudes(red[ran], grid.settings, grid.periods[ran], st))
     m.update(iso_columns(grid.viso, grid.variant[ran], labels["rpm"].to_numpy()))
-    return assemble(labels, m, st)
+    m.update(response_columns(red[ran], grid.settings, st, grid.fmesh[ran]))
+    return assemble(labels, m, st, max_period=grid.settings.max_period)
+
+
+#: Units of the response columns (issue 12; only with ``poincare`` > 0)
+RESPONSE_UNITS = {"response": "-", "response_frequency": "-", "poincare_dte": "m",
+                  "poincare_force": "N"}
+
+
+def response_columns(red: np.ndarray, settings: Settings, status: np.ndarray,
+                     fmesh: np.ndarray) -> dict[str, np.ndarray]:
+    """The response type columns (dytem_fast.response) of reduction rows, with
+    ``poincare`` > 0 only: ``response``, ``response_frequency`` (rotation number of a
+    quasi-periodic point, cycles per excitation period), and the Poincare samples
+    ``poincare_dte`` (m) and ``poincare_force`` (N) as lists (time order, the last
+    ``poincare`` of the recording window)."""
+    if settings.poincare == 0:
+        return {}
+    from .response import classify_rows, poincare_samples
+
+    red = np.atleast_2d(red)
+    samples = poincare_samples(red, settings)
+    ok = np.asarray(status) == K.OK
+    labels, rho = classify_rows(samples, red[:, K.R_MAX_X] - red[:, K.R_MIN_X], fmesh, ok,
+                                settings.max_period)
+    dte = np.empty(red.shape[0], dtype=object)
+    force = np.empty(red.shape[0], dtype=object)
+    for i in range(red.shape[0]):
+        dte[i] = samples[i, :, 0].copy()
+        force[i] = samples[i, :, 2].copy()
+    return {"response": labels, "response_frequency": rho, "poincare_dte": dte,
+            "poincare_force": force}
 
 
 def iso_columns(viso: tuple, variant: np.ndarray, rpm: np.ndarray) -> dict[str, np.ndarray]:
@@ -362,12 +411,18 @@ def iso_columns(viso: tuple, variant: np.ndarray, rpm: np.ndarray) -> dict[str, 
     return out
 
 
-def assemble(labels: pd.DataFrame, metrics: dict, status: np.ndarray) -> pd.DataFrame:
+def assemble(labels: pd.DataFrame, metrics: dict, status: np.ndarray,
+             max_period: int = 8) -> pd.DataFrame:
     """The result table from its parts, without copying the metric columns (a
-    column-wise concat; pandas copy-on-write keeps each array as its own block)."""
+    column-wise concat; pandas copy-on-write keeps each array as its own block).
+    ``max_period``: the categories of a ``response`` column (dytem_fast.response)."""
     dyte_nan(metrics, labels["model"].to_numpy())
     codes = np.asarray(status, dtype=np.int64)  # the status codes are 0, 1, 2, 3
     tail = dict(metrics)
+    if "response" in tail:  # one fixed set of categories: every part has the same schema
+        from .response import response_values
+
+        tail["response"] = pd.Categorical(tail["response"], categories=list(response_values(max_period)))
     tail["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS_NAMES.values()))
     messages = np.array([STATUS_MESSAGES[c] for c in STATUS_NAMES], dtype=object)
     tail["message"] = pd.array(messages[codes], dtype="string")
@@ -387,6 +442,8 @@ def column_units(df: pd.DataFrame) -> dict[str, str]:
             units[col] = METRIC_UNITS[col]
         elif col in ISO_UNITS:
             units[col] = ISO_UNITS[col]
+        elif col in RESPONSE_UNITS:
+            units[col] = RESPONSE_UNITS[col]
         elif col.startswith(("dte_order_", "force_order_")):  # order amplitudes (issue 11)
             units[col] = "m" if col.startswith("dte") else 'N'
         elif col in OVERRIDES:
@@ -407,7 +464,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
           breakpoints: bool = True, threads: int | None = None, block_size: int | None = None,
           progress: Callable[[int, int], None] | None = None, direction: str | None = None,
           middle: bool = True, shooting: dict | None = None,
-          segments: int | None = None, orders: int = 5) -> pd.DataFrame:
+          segments: int | None = None, orders: int = 5, poincare: int = 0,
+          max_period: int = 8, march: str | None = None) -> pd.DataFrame:
     """Run a grid of operating points in parallel and return one row per point.
 
     systems: a :class:`GearSystem` or a mapping name -> system.
@@ -423,6 +481,12 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
     start="shooting" or a ``direction`` ("up", "down", "both", "none"): periodic steady
       states by shooting, continued along speed, with ``middle``, ``segments`` and the
       ``shooting`` options: :func:`dytem_fast.continuation.continuation_sweep` (its columns and rows).
+    poincare: Poincare samples kept per point (0: none); adds the columns ``response``,
+      ``response_frequency``, ``poincare_dte``, ``poincare_force`` (:data:`RESPONSE_UNITS`,
+      :mod:`dytem_fast.response`); ``max_period``: the longest period-k named.
+    march: "up", "down" or "both": time-marched run-up / run-down, each speed started from
+      the end state of the one before (:func:`dytem_fast.runup.march_sweep`; a ``branch``
+      column says which).
 
     Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
     ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), the ISO 6336-1
@@ -430,6 +494,10 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
     ``message``. ``DataFrame.attrs["units"]`` maps every column to its unit. A failing
     point gets its status and message and NaN metrics; the other rows are unaffected.
     """
+    if (start == "shooting" or direction is not None) and (poincare or march is not None):
+        key, val = ("poincare", poincare) if poincare else ("march", march)
+        raise ValidationError(key, val, "needs a time-marching sweep (start steady or transient, "
+                              "no direction: a sweep by shooting has no Poincare samples)")
     if start == "shooting" or direction is not None:  # steady states by shooting: continuation.py
         from .continuation import continuation_sweep
 
@@ -446,7 +514,12 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
                         solver=solver, rtol=rtol, atol=atol, substeps=substeps,
                         max_step=max_step, max_steps=max_steps,
                         locate_switches=locate_switches, breakpoints=breakpoints,
-                        orders=orders)
+                        orders=orders, poincare=poincare, max_period=max_period)
+    if march is not None:  # a run-up / run-down: each speed from the last one's end state
+        from .runup import march_sweep
+
+        return march_sweep(systems, rpm, march, vary=vary, settings=settings, method=method,
+                           model=model, threads=threads, progress=progress)
     grid = build_grid(systems, rpm, vary=vary, settings=settings, method=method, model=model)
     # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk
     # only; the metrics go straight into the table's columns
@@ -460,10 +533,11 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
         m = metrics_from_reductions(red, status, sub.w0, sub.static)
         m.update(order_amplitudes(red, settings, sub.periods, status))
         m.update(iso_columns(grid.viso, sub.variant, grid.labels["rpm"].to_numpy()[rows]))
+        m.update(response_columns(red, settings, status, sub.fmesh))
         if cols is None:
             cols = {k: np.empty(grid.size, dtype=v.dtype) for k, v in m.items()}
         for k, v in m.items():
             cols[k][rows] = v
         status_all[rows] = status
         del red, m
-    return assemble(grid.labels, cols, status_all)
+    return assemble(grid.labels, cols, status_all, max_period=settings.max_period)

@@ -57,7 +57,7 @@ SETTING_CHANGES = {
     "method": "approximate", "model": "dyte", "start": "transient", "settle_cycles": 99,
     "record_cycles": 21, "points_per_cycle": 51, "solver": "fixed", "rtol": 1.1e-6,
     "atol": 1.1e-12, "substeps": 9, "max_step": 0.2, "max_steps": 10 ** 7,
-    "locate_switches": False, "breakpoints": False, "orders": 3,
+    "locate_switches": False, "breakpoints": False, "orders": 3, "poincare": 20, "max_period": 4,
 }
 
 

@@ -106,6 +106,15 @@ N_RED = 40
 #: sum(x cos), sum(x sin), sum(w cos), sum(w sin) over the recording window
 #: (:func:`accumulate_orders`); the length of the array is the only switch.
 R_ORD0 = N_RED
+#: Optional Poincare samples after the order sums (issue 12): a block whose length is a
+#: multiple of PC_UNIT, which is larger than the order sums of MAX_ORDERS (8 x 20 = 160), so
+#: the length of the array still says everything: order sums (size - R_ORD0) % PC_UNIT,
+#: Poincare block the rest (:func:`sample_poincare`). Block layout: [count, 3 spare,
+#: PC_VALUES values of sample 0, of sample 1, ...], a ring of (length - PC_HEAD) //
+#: PC_VALUES samples.
+PC_UNIT = 256
+PC_HEAD = 4
+PC_VALUES = 4  # DTE (m), its rate (m/s), mesh force (N), pinion shaft torque (N m)
 
 # ------------------------------------------------------------------ history layout
 H_TIME, H_POS, H_W, H_TOOTH, H_S1, H_S2, H_DTE = 0, 1, 2, 3, 4, 5, 6
@@ -404,7 +413,7 @@ def accumulate_orders(red, r, ppc, dx, dw):
     periods cancels) to keep the sums' round-off small. The harmonics' cos/sin are built by
     rotation from one cos/sin pair (no trig per order); r is reduced modulo the 2-cycle
     period of the half order so the angle stays small."""
-    n_h = (red.size - R_ORD0) // 4
+    n_h = ((red.size - R_ORD0) % PC_UNIT) // 4
     if n_h <= 0:
         return
     th = math.pi * (r % (2 * ppc)) / ppc
@@ -419,6 +428,34 @@ def accumulate_orders(red, r, ppc, dx, dw):
         red[o + 2] += dw * c
         red[o + 3] += dw * s
         c, s = c * c1 - s * s1, s * c1 + c * s1
+
+
+@njit(**JIT)
+def sample_poincare(red, r, ppc, period, y, p, w):
+    """Keep the Poincare sample of output point ``r`` of the recording window when it
+    starts an excitation period: r a multiple of ppc x n, n = the table period in whole
+    mesh cycles (the hunting period; 1 where the table period is not a whole number of
+    cycles). The output points there sit exactly at t0 + q n T_mesh and come from the
+    dense output (or a step end), so the samples are the state at those instants.
+    Samples go into the ring of the Poincare block (dopri5.PC_UNIT: absent, nothing is
+    done), so the block ends with the last ones of the window; its slot 0 counts them."""
+    if red.size < R_ORD0 + PC_UNIT:  # no Poincare block: one comparison per output point
+        return
+    start = R_ORD0 + (red.size - R_ORD0) % PC_UNIT
+    cap = (red.size - start - PC_HEAD) // PC_VALUES
+    n_per = int(period + 0.5)
+    if n_per < 1 or abs(period - n_per) > 1e-9 * period:
+        n_per = 1
+    stride = ppc * n_per
+    if r % stride != 0:
+        return
+    q = r // stride
+    o = start + PC_HEAD + PC_VALUES * (q % cap)
+    red[o] = p[P_R1] * y[2] - p[P_R2] * y[4]
+    red[o + 1] = p[P_R1] * y[3] - p[P_R2] * y[5]
+    red[o + 2] = w
+    red[o + 3] = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
+    red[start] = q + 1.0
 
 
 @njit(**JIT)
@@ -489,6 +526,7 @@ def record(j, t, y, p, km, xs, period, interp, phi_lo, phi_hi, share, s1, s2, ep
         red[R_SWITCHES] += 1.0
     r = j - n_rec0
     accumulate_orders(red, r, ext.shape[1], dx, w - p[P_W0])
+    sample_poincare(red, r, ext.shape[1], period, y, p, w)
     red[R_N] += 1.0
     if r < hist.shape[0]:
         xi_t = phi - track0

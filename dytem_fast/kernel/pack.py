@@ -100,6 +100,9 @@ METRIC_DOC = {
 SETTLED_TOLERANCE = 0.01  # of W0
 #: largest ``orders`` setting (mesh orders recorded per point; 2 columns per half order)
 MAX_ORDERS = 20
+#: largest ``poincare`` and ``max_period`` settings (issue 12)
+MAX_POINCARE = 100_000
+MAX_PERIOD = 64
 
 
 #: cost limits of one operating point (issue 15): far above any study (the paper runs
@@ -131,6 +134,10 @@ class Settings:
     locate_switches: bool = True
     breakpoints: bool = True
     orders: int = 5
+    #: Poincare samples kept per point (issue 12; 0: none, the kernel does no extra work)
+    poincare: int = 0
+    #: the longest period (in excitation periods) the response classifier names period-k
+    max_period: int = 8
 
     def __post_init__(self):
         for key, allowed in (("method", METHODS), ("model", MODELS), ("start", STARTS),
@@ -156,6 +163,7 @@ class Settings:
         if self.orders > MAX_ORDERS:
             raise ValidationError("orders", self.orders, f"must be <= {MAX_ORDERS} (mesh orders "
                                   "recorded per point)")
+        self._check_poincare()
         if self.rtol < 1e-13:
             raise ValidationError("rtol", self.rtol, "must be >= 1e-13 (double precision)")
         if self.max_steps is not None and (isinstance(self.max_steps, bool) or not isinstance(
@@ -168,6 +176,19 @@ class Settings:
             raise ValidationError("model", self.model, "quasi-static bearings are not available "
                                   "with start = 'shooting' (use dytem)")
 
+    def _check_poincare(self) -> None:
+        for key, lo, hi in (("poincare", 0, MAX_POINCARE), ("max_period", 1, MAX_PERIOD)):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or not lo <= val <= hi:
+                raise ValidationError(key, val, f"must be a whole number from {lo} to {hi}")
+        if 0 < self.poincare < 4:
+            raise ValidationError("poincare", self.poincare, "must be 0 (off) or >= 4 (period-k is "
+                                  "named from its repetition over four periods: k <= poincare / 4)")
+        if self.poincare > self.record_cycles:
+            raise ValidationError("poincare", self.poincare, f"must be <= record_cycles "
+                                  f"({self.record_cycles}): one sample per mesh cycle (per table "
+                                  "period) of the recording window")
+
     @property
     def total_cycles(self) -> int:
         return self.settle_cycles + self.record_cycles
@@ -176,7 +197,16 @@ class Settings:
     def reduction_size(self) -> int:
         """Length of the kernel's reduction array: the fixed reductions plus the four
         order sums of each half order 0.5, 1, ..., ``orders`` (dopri5.accumulate_orders)."""
-        return K.N_RED + 4 * 2 * self.orders
+        return K.N_RED + 4 * 2 * self.orders + self.poincare_block
+
+    @property
+    def poincare_block(self) -> int:
+        """Length of the kernel's Poincare block (dopri5.sample_poincare): 0 when off, else
+        room for ``poincare`` samples rounded up to a multiple of dopri5.PC_UNIT."""
+        if self.poincare == 0:
+            return 0
+        need = K.PC_HEAD + K.PC_VALUES * self.poincare
+        return K.PC_UNIT * -(-need // K.PC_UNIT)
 
     @property
     def step_budget(self) -> int:

@@ -11,6 +11,7 @@ functions work on servers and in CI.
 
 from ._common import (FACTOR_NAMES, GRID_COLUMNS, SPEED_AXES, add_footer, provenance,
                       save_figure, varied_columns)
+from .bifurcation import plot_bifurcation
 from .campbell import plot_campbell
 from .history import plot_history, plot_mesh
 from .speed import (BRANCH_COLOURS, KINDS, mark_critical_speeds, plot_branches,
@@ -18,7 +19,7 @@ from .speed import (BRANCH_COLOURS, KINDS, mark_critical_speeds, plot_branches,
                     plot_waterfall)
 
 __all__ = ["FACTOR_NAMES", "GRID_COLUMNS", "SPEED_AXES", "BRANCH_COLOURS", "KINDS",
-           "add_footer", "provenance", "save_figure", "varied_columns", "plot_campbell",
+           "add_footer", "provenance", "save_figure", "varied_columns", "plot_bifurcation", "plot_campbell",
            "plot_history", "plot_mesh", "mark_critical_speeds", "plot_branches",
            "plot_dynamic_factors", "plot_heatmap", "plot_orders", "plot_results",
            "plot_waterfall"]

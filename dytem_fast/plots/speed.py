@@ -384,7 +384,7 @@ def plot_waterfall(df: pd.DataFrame, ax=None, *, signal: str = "dte", curve: int
 
 
 # ------------------------------------------------------------------ the natural figure
-KINDS = ("auto", "factors", "heatmap", "branches", "orders", "waterfall")
+KINDS = ("auto", "factors", "heatmap", "branches", "orders", "waterfall", "bifurcation")
 
 
 def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: str = "rpm",
@@ -394,7 +394,9 @@ def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: st
     sweep of one system over speed x one parameter with more than 6 values, both
     branches of a continuation sweep (:func:`plot_branches`), else dynamic factors
     (:func:`plot_dynamic_factors`); or ``"factors"``, ``"heatmap"``, ``"branches"``,
-    ``"orders"`` (:func:`plot_orders`), ``"waterfall"`` (:func:`plot_waterfall`). Saves
+    ``"orders"`` (:func:`plot_orders`), ``"waterfall"`` (:func:`plot_waterfall`),
+    ``"bifurcation"`` (:func:`dytem_fast.plots.bifurcation.plot_bifurcation`; the auto kind
+    of a table with Poincaré samples). Saves
     to ``path`` when given, with the provenance footer and metadata; returns the Figure."""
     from ..errors import ValidationError
     from ._common import provenance, save_figure
@@ -404,9 +406,14 @@ def plot_results(df: pd.DataFrame, path=None, *, title: str | None = None, x: st
     varied = varied_columns(df)
     two_d = len(varied) == 1 and df["system"].nunique() == 1 and df[varied[0]].nunique() > 6
     if kind == "auto":
-        kind = "branches" if "branch" in df.columns else ("heatmap" if two_d else "factors")
-    if kind == "branches":
-        if "branch" not in df.columns:
+        kind = ("bifurcation" if "poincare_dte" in df.columns else "branches" if "converged" in df.columns
+                else "heatmap" if two_d else "factors")
+    if kind == "bifurcation":  # issue 12: Poincare samples against speed
+        from .bifurcation import plot_bifurcation
+
+        fig = plot_bifurcation(df, signal=signal, title=title)
+    elif kind == "branches":
+        if "converged" not in df.columns:
             raise ValidationError("kind", kind, "needs a continuation sweep (start = \"shooting\")")
         fig = plot_branches(df, title=title)
     elif kind == "heatmap":
