@@ -21,6 +21,8 @@ Sweep file::
     # direction = "up" | "down" | "both" | "none", middle = true, segments = 4
     # (speed segments per branch run in parallel; default automatic), and a
     # [settings.shooting] table of dytem_fast.shooting.ShootingOptions (tol = 1e-6, ...)
+    # poincare = 256, max_period = 8: Poincare samples and response type (issue 12);
+    # march = "up" | "down" | "both": time-marched run-up / run-down (dytem_fast.runup)
     [[case]]                            # one or more systems
     name = "C"
     system = "ozguven1991-C"            # preset name or system file (relative path)
@@ -579,6 +581,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
         raise ValidationError("rpm", data["rpm"], "a sweep by shooting needs distinct speeds "
                                                   "(a speed given twice)")
     march = _march_setting(settings, continuation, rpm, data.get("rpm"))
+    for key in ("poincare", "max_period"):
+        if continuation is not None and key in settings:  # issue 12: time marching only
+            raise ValidationError(f"settings.{key}", settings[key], 'needs a time-marching sweep '
+                                  '(a sweep by shooting, start = "shooting" or a direction, has '
+                                  'no Poincare samples)')
     run_settings = {k: v for k, v in settings.items()
                     if k not in ("model", "method", MARCH_KEY) + CONTINUATION_KEYS}
     if continuation is not None:

@@ -29,15 +29,19 @@ The tests, in this order (the tolerances are module constants):
    a relative residual above LP_RESIDUAL is no discrete spectrum: ``chaotic``.
 5. ``unsettled``: the component with the most energy decays or grows, | |z| - 1 | >
    DECAY_TOL per sample (a lightly damped mode still ringing down: System A's drive
-   mode loses 0.12 % a mesh cycle, so it needs thousands of cycles).
+   mode loses 0.11 % a mesh cycle at 6000 rpm, so it needs thousands of cycles), or its
+   frequency is commensurate, within RATIONAL_TOL of j / k with k <= max_period (a
+   period-k response still approaching its orbit, e.g. at the ends of a period-two
+   window).
 6. ``quasi-periodic``: a discrete spectrum of sustained lines. A response on a torus
    (two incommensurate frequencies: the mesh frequency and a free mode's, or a
    Neimark-Sacker orbit's) samples a closed curve, whose sequence is a sum of lines at
    the rotation number rho and its combinations; ``response_frequency`` is rho, the
    frequency of that dominant component in cycles per sample (per excitation period, in
    [0, 0.5]), so that the DTE has lines at rho and 1 - rho of the excitation frequency
-   beside its harmonics. A period k > max_period passes this test too (a line at 1/k):
-   the classifier cannot tell it from a torus and says quasi-periodic.
+   beside its harmonics: the line is incommensurate (not within RATIONAL_TOL of j / k,
+   k <= max_period). A period k > max_period passes this test too (a line at 1/k): the
+   classifier cannot tell it from a torus and says quasi-periodic.
 
 ``chaotic`` is a claim of this spectral test (no discrete spectrum of LP_ORDER lines),
 not of a positive Lyapunov exponent, which is not computed; with fewer than about 200
@@ -68,6 +72,8 @@ STATIONARY_TOL = 0.1
 LP_ORDER = 48
 #: largest relative residual of that prediction for a discrete spectrum (else chaotic)
 LP_RESIDUAL = 1e-2
+#: a sustained line this close to j / k (k <= max_period, cycles per sample) is commensurate
+RATIONAL_TOL = 2e-3
 #: largest | |z| - 1 | of the dominant component per sample for a sustained one (else
 #: the sequence still decays or grows: unsettled)
 DECAY_TOL = 2e-4
@@ -143,9 +149,18 @@ def classify(samples: np.ndarray, dte_range: float, fmesh: float, ok: bool,
     resid, radius, rho = prony(x / s, min(LP_ORDER, (m - 1) // 4))
     if resid > LP_RESIDUAL:
         return "chaotic", np.nan
-    if abs(radius - 1.0) > DECAY_TOL:
+    if abs(radius - 1.0) > DECAY_TOL or commensurate(rho, max_period):
         return "unsettled", np.nan
     return "quasi-periodic", rho
+
+
+def commensurate(rho: float, max_period: int) -> bool:
+    """Whether rho lies within RATIONAL_TOL of a fraction j / k, k <= max_period (0 and
+    1/2 included): a sustained line there is a period-k response not yet within
+    PERIOD_TOL (or its slow modulation), not a torus."""
+    if not np.isfinite(rho):
+        return True
+    return any(abs(rho - round(rho * k) / k) < RATIONAL_TOL for k in range(1, max_period + 1))
 
 
 def prony(x: np.ndarray, order: int) -> tuple[float, float, float]:

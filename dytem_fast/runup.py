@@ -21,7 +21,6 @@ import numpy as np
 import pandas as pd
 
 from .errors import ValidationError
-from .kernel import dopri5 as K
 
 #: march directions: "both" runs "up" then "down" (two chains per system variant)
 MARCHES = ("up", "down", "both")
@@ -42,6 +41,7 @@ def march_sweep(systems, rpm, march: str, *, vary=None, settings, method="ste", 
     """The sweep's rows for a run-up ("up"), run-down ("down") or both, each speed from
     the previous speed's end state; columns as :func:`dytem_fast.sweeper.sweep` plus
     ``branch`` (the direction of the row's chain). Rows in chain order."""
+    from .kernel import dopri5 as K  # here: loading a sweep file must not import numba
     from .sweeper import build_grid, default_threads, results_frame
 
     rpm = np.atleast_1d(np.asarray(rpm, dtype=float))
@@ -96,6 +96,8 @@ def march_sweep(systems, rpm, march: str, *, vary=None, settings, method="ste", 
 def run_one(grid, i: int, y0: np.ndarray, red: np.ndarray) -> int:
     """Point ``i`` of the grid from state ``y0``, as the block driver runs it; ``red``
     (a row of reduction_size) receives its reductions. Returns the status."""
+    from .kernel import dopri5 as K
+
     s = grid.settings
     km, xs, period, interp, bps, share, s1, s2, eps = grid.table(i)
     fm = float(grid.fmesh[i])

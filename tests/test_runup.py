@@ -106,7 +106,8 @@ def test_cli_march_sweep_and_bifurcation_figure(tmp_path):
 def test_cli_bad_keys_are_one_error_line(tmp_path):
     for extra, word in (('march = "sideways"', "settings.march"), ("poincare = 2", "poincare"),
                         ("max_period = 0", "max_period"),
-                        ('march = "up"\nstart = "shooting"', "settings.march")):
+                        ('march = "up"\nstart = "shooting"', "settings.march"),
+                        ('start = "shooting"\npoincare = 16', "settings.poincare")):
         text = SWEEP.replace("poincare = 12\n", "")
         (tmp_path / "s.toml").write_text(text.format(extra=extra))
         r = _dytem("sweep", "s.toml", cwd=tmp_path)

@@ -454,7 +454,8 @@ def sample_poincare(red, r, ppc, period, y, p, w):
     red[o] = p[P_R1] * y[2] - p[P_R2] * y[4]
     red[o + 1] = p[P_R1] * y[3] - p[P_R2] * y[5]
     red[o + 2] = w
-    red[o + 3] = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
+    tq = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
+    red[o + 3] = math.nan if p[P_MODEL] == MODEL_DYTE else tq  # DYTE has no shafts
     red[start] = q + 1.0
 
 
