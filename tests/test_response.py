@@ -231,7 +231,7 @@ def test_classification_stable_when_the_window_doubles(presets, system, rpm):
     """The same response type with 128 and 256 recorded cycles (after 400 settling
     cycles): System B's subharmonic (6400 rpm), its quasi-periodic response at 7700 rpm
     (rotation number 0.2256 both times) and a period-one point. The full grids:
-    benchmarks/bench_poincare.py --full (README)."""
+    benchmarks/bench_poincare.py --grids (README)."""
     types = []
     for n in (128, 256):
         df = sweep(presets[system], [rpm], settle_cycles=400, record_cycles=n, poincare=n,
