@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
+import math
 import os
 import re
 import signal
@@ -34,8 +35,9 @@ from urllib.parse import urlparse
 
 from .errors import ValidationError
 
-#: mesh tables above this size are scattered once instead of embedded in every task
-SCATTER_TABLES_BYTES = 8 << 20
+#: how long the client trusts its count of the cluster's Dask threads, s: the submission
+#: window follows workers that join or leave without asking the scheduler per task
+SLOTS_REFRESH_S = 5.0
 #: how often the client looks for finished chunks (and for a Ctrl-C), s
 POLL_S = 0.02
 
@@ -107,22 +109,31 @@ class Backend:
         self.client = client
         self.cluster = cluster
         self.name = label
+        self._nthreads: dict = {}
+        self._asked = -math.inf
 
     # ---- the cluster
-    def workers(self) -> dict:
-        info = self.client.scheduler_info(n_workers=-1)
-        return info.get("workers", {})
+    def nthreads(self, max_age: float = SLOTS_REFRESH_S) -> dict:
+        """Dask threads per worker address, asked of the scheduler at most every
+        ``max_age`` seconds (``Client.nthreads``: a reply of a few bytes per worker,
+        where ``scheduler_info`` sends every worker's full record)."""
+        now = time.monotonic()
+        if now - self._asked >= max_age or not self._nthreads:
+            self._nthreads = {a: int(n) for a, n in self.client.nthreads().items()}
+            self._asked = now
+        return self._nthreads
 
     def host_share(self) -> dict[str, int]:
         """Dask threads per host (tasks that can run at once on it)."""
         share: dict[str, int] = {}
-        for addr, w in self.workers().items():
+        for addr, n in self.nthreads().items():
             h = _host(addr)
-            share[h] = share.get(h, 0) + int(w.get("nthreads", 1))
+            share[h] = share.get(h, 0) + n
         return share
 
     def slots(self) -> int:
-        return max(1, sum(int(w.get("nthreads", 1)) for w in self.workers().values()))
+        """The cluster's Dask threads (cached for SLOTS_REFRESH_S)."""
+        return max(1, sum(self.nthreads().values()))
 
     def cores(self) -> int:
         """Cores of the cluster: per host, the largest affinity a worker reports."""
@@ -165,12 +176,10 @@ class Backend:
         from .store import IncompleteSweep
 
         client = self.client
-        tables = grid.tables
-        nbytes = sum(getattr(a, "nbytes", 0) for a in tables)
-        if nbytes > SCATTER_TABLES_BYTES:
-            tables_arg = client.scatter(list(tables), broadcast=True, hash=True)
-        else:
-            tables_arg = list(tables)
+        # the mesh tables once per worker, content-addressed (hash=True: a resume or a
+        # second sweep of the same tables reuses them); a worker that joins later fetches
+        # them from a peer
+        tables_arg = client.scatter(list(grid.tables), broadcast=True, hash=True)
         share = self.host_share()
         vers = versions()
         cost = grid.cost()
@@ -184,8 +193,9 @@ class Backend:
             i = next(pending, None)
             if i is None:
                 return False
-            # run_grid needs neither the labels nor the tables (sent once, above)
-            payload = dataclasses.replace(grid.subset(plan.rows(i), labels=False), tables=None)
+            # only the variants of the chunk; run_grid needs neither the labels nor the ISO
+            # views, and the tables were sent once, above
+            payload = dataclasses.replace(grid.chunk(plan.rows(i)), labels=None, tables=None, viso=())
             fut = client.submit(_chunk_task, payload, tables_arg, threads, share, vers,
                                 key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
             futures[fut.key] = (i, fut)

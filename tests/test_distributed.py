@@ -48,6 +48,59 @@ def test_cluster_rows_equal_a_local_run(tmp_path, cluster, client):
     assert a.dtypes.equals(b.dtypes)
 
 
+#: 2 systems x 3 backlash values x 12 speeds = 72 points of 6 system variants
+VARIANTS = TINY.replace("num = 6", "num = 12").replace("[0.0, 1e-4]", "[0.0, 5e-5, 1e-4]")
+
+
+@pytest.fixture(scope="module")
+def threads_rows(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("threads")
+    path = write_sweep(folder, template=VARIANTS)
+    return path, read_results(run_sweep(path, folder / "threads.parquet", threads=2).path)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 64])
+def test_any_chunking_on_the_cluster_equals_threads(tmp_path, cluster, client, threads_rows, chunk):
+    """Tasks carry only their chunk's variants (renumbered): every chunking gives the
+    threads' rows bit for bit."""
+    path, expected = threads_rows
+    s = run_sweep(path, tmp_path / "dask.parquet", scheduler=cluster.scheduler_address,
+                  chunk_points=chunk)
+    assert s.chunks == -(-72 // chunk)
+    df = read_results(s.path)
+    same_rows(df, expected)
+    assert df.dtypes.equals(expected.dtypes)
+
+
+@pytest.mark.parametrize("scheduler", ["local:1", "local:2"])
+def test_local_clusters_equal_threads(tmp_path, threads_rows, scheduler):
+    path, expected = threads_rows
+    s = run_sweep(path, tmp_path / "dask.parquet", scheduler=scheduler, chunk_points=7)
+    assert s.backend == f"dask {scheduler}"
+    same_rows(read_results(s.path), expected)
+
+
+def test_a_task_carries_only_its_variants():
+    """The payload of a chunk holds the variants its rows use, whatever the grid's size;
+    each point keeps the kernel inputs of its variant."""
+    import numpy as np
+
+    from dytem_fast.kernel.pack import Settings
+    from dytem_fast.presets import ozguven1991
+    from dytem_fast.sweeper import build_grid
+
+    grid = build_grid(ozguven1991("C"), [6000.0, 9000.0, 12000.0],
+                      vary={"backlash": list(np.linspace(0, 1e-4, 40))}, settings=Settings())
+    rows = np.arange(7, 14)  # variants 2, 3, 4
+    part = grid.chunk(rows)
+    assert part.vparams.shape[0] == 3 and part.size == rows.size
+    for j, i in enumerate(rows):
+        assert np.array_equal(part.point_params(j), grid.point_params(i))
+        assert np.array_equal(part.y0(j), grid.y0(i)) and part.table_of(j) == grid.table_of(i)
+        assert part.vw0[part.variant[j]] == grid.w0[i]
+    assert part.labels["rpm"].tolist() == grid.labels["rpm"].iloc[rows].tolist()
+
+
 def test_killed_worker_loses_and_duplicates_nothing(tmp_path, cluster, client):
     # 72 points of ~12 ms, 3 points a task: ~24 tasks of ~40 ms on 2 workers
     path = write_sweep(tmp_path, settle=80, template=TINY.replace("num = 6", "num = 18"))

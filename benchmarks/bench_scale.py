@@ -1,0 +1,346 @@
+"""Issue 17: cluster scale. What the client, the scheduler and the files cost per task.
+
+Part 1, a *dry run* through a real Dask scheduler: ``dask scheduler`` and ``dask worker
+--nworkers W --nthreads 1`` as their own processes (so that the client's and the
+scheduler's CPU are measured apart), the sweep's kernel replaced on the workers by a
+stub (:class:`StubKernel`: every point returns at once with status ok), and
+``store.run_sweep`` of a design grid of System C: 5 varied parameters (none of which
+rebuilds the mesh), ``variants`` system variants x ``speeds`` speeds, written as Parquet
+parts and merged as usual. Measured, in a fresh client interpreter: the seconds until
+the first task is submitted (grid build and hash), the client's CPU per task after
+that, the scheduler's tasks per CPU second, the pickled bytes of a task's arguments
+(client side, the first tasks), the client's peak resident memory, the part count and
+the bytes on disk. From them a projection of the 1e7-point, 1e5-variant sweep on 100
+nodes x 32 cores: the compute (per-point CPU of System C, measured below or the
+issue's 2.3 ms) against the client's and the scheduler's serial time for the tasks of
+that cluster's chunking.
+
+Part 2 (full mode), a *real run* of System C (50 + 10 cycles) on ``local:2`` and on 2
+local threads: the per-point CPU of both (client plus worker processes), and that the
+rows are bit-identical.
+
+``python benchmarks/bench_scale.py [--quick] [--variants N --speeds M --workers W]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import _common as C
+
+BENCH_DIR = Path(__file__).resolve().parent
+#: the varied keys of the dry run: none rebuilds the mesh table
+DESIGN_KEYS = [("bearing_stiffness", 4.0e7, 4.0e9), ("shaft_stiffness_pinion", 1e4, 1e6),
+               ("shaft_stiffness_gear", 1e4, 1e6), ("backlash", 0.0, 2e-4),
+               ("mesh_damping_ratio", 0.02, 0.2)]
+CLUSTER_THREADS = 100 * 32
+ISSUE_POINT_CPU_S = 2.3e-3  # System C at 50 + 10 cycles, the issue's measurement
+
+
+# ------------------------------------------------------------------ the stub kernel
+def stub_run_grid(grid, points=None, *, threads=None, **_):
+    """run_grid's answer for every point at once: reductions of ones, status ok."""
+    import numpy as np
+
+    n = grid.size
+    return np.ones((n, grid.settings.reduction_size)), np.zeros(n, dtype=np.int64)
+
+
+try:
+    from distributed import WorkerPlugin
+except ImportError:  # pragma: no cover
+    WorkerPlugin = object
+
+
+class StubKernel(WorkerPlugin):
+    """Replaces dytem_fast.sweeper.run_grid in a worker process (a dry run)."""
+
+    name = "dytem-bench-stub"
+
+    def setup(self, worker):
+        import dytem_fast.sweeper as S
+
+        S.run_grid = stub_run_grid
+
+
+# ------------------------------------------------------------------ the design grid
+def design_sweep(folder: Path, variants: int, speeds: int, *, settle=50, record=10) -> Path:
+    """A sweep file of System C with ``variants`` = product of up to 5 varied keys'
+    value counts (10 each, the last key taking the remainder)."""
+    counts, left = [], variants
+    for _ in DESIGN_KEYS:
+        if left <= 1:
+            break
+        c = min(10, left)
+        counts.append(c)
+        left = math.ceil(left / c)
+    assert math.prod(counts) == variants, (counts, variants)
+    lines = ['title = "scale"', f'output = "{(folder / "scale.parquet").as_posix()}"',
+             f"rpm = {{ start = 4000, stop = 16000, num = {speeds} }}", "[settings]",
+             f"settle_cycles = {settle}", f"record_cycles = {record}", "[[case]]",
+             'name = "C"', 'system = "ozguven1991-C"', "[vary]"]
+    for (key, lo, hi), c in zip(DESIGN_KEYS, counts):
+        lines.append(f"{key} = {{ start = {lo!r}, stop = {hi!r}, num = {c} }}")
+    path = folder / "scale.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _rss(key: str) -> int:
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+    return 0
+
+
+def _du(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def dry_child(variants: int, speeds: int, workers: int) -> dict:
+    """The dry run's client, in its own interpreter (prints one JSON line)."""
+    import cloudpickle
+    import distributed
+    import psutil
+
+    from dytem_fast import store
+
+    folder = Path(tempfile.mkdtemp(prefix="dytem-scale-"))
+    env = C.subprocess_env(PYTHONPATH=os.pathsep.join([str(BENCH_DIR), str(C.ROOT)]),
+                           NUMBA_NUM_THREADS=1, OMP_NUM_THREADS=1)
+    sched_file = folder / "scheduler.json"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    sched = subprocess.Popen([*dask, "--scheduler-file", str(sched_file), "--port", "0",
+                              "--dashboard-address", ":0"], env=env, cwd=folder,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    work = None
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists():
+            assert time.monotonic() < deadline and sched.poll() is None, "no scheduler"
+            time.sleep(0.1)
+        time.sleep(0.3)  # the file is written before the scheduler listens
+        address = json.loads(sched_file.read_text())["address"]
+        work = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                                 "--nworkers", str(workers), "--nthreads", "1",
+                                 "--no-dashboard", "--memory-limit", "0"], env=env, cwd=folder,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        with distributed.Client(address) as c:
+            c.wait_for_workers(workers, timeout=120)
+            c.register_plugin(StubKernel(), name=StubKernel.name)
+        path = design_sweep(folder, variants, speeds)
+        out = folder / "scale.parquet"
+
+        calls = {"n": 0, "first": None, "bytes": []}
+        real_submit = distributed.Client.submit
+
+        def submit(self, fn, *args, **kwargs):  # counts, and measures the first 3 tasks
+            calls["n"] += 1
+            if calls["first"] is None:
+                calls["first"] = time.perf_counter()
+            if len(calls["bytes"]) < 3:
+                plain = [a for a in args if not isinstance(a, distributed.Future)]
+                calls["bytes"].append(len(cloudpickle.dumps((fn, plain))))
+            return real_submit(self, fn, *args, **kwargs)
+
+        distributed.Client.submit = submit
+        sp = psutil.Process(sched.pid)
+        idle0 = sum(sp.cpu_times()[:2])
+        time.sleep(2.0)  # the scheduler's own CPU rate while idle (heartbeats), subtracted
+        idle_rate = (sum(sp.cpu_times()[:2]) - idle0) / 2.0
+        s_cpu0 = sum(sp.cpu_times()[:2])
+        try:
+            with open("/proc/self/clear_refs", "w") as f:
+                f.write("5")
+        except OSError:
+            pass
+        rss0 = _rss("VmRSS")
+        t0 = time.perf_counter()
+        c0 = os.times()
+        summary = store.run_sweep(path, out, scheduler=address, limit=10 ** 9)
+        c1 = os.times()
+        wall = time.perf_counter() - t0
+        s_cpu = max(0.0, sum(sp.cpu_times()[:2]) - s_cpu0 - idle_rate * wall)
+        client_cpu = c1.user - c0.user + c1.system - c0.system
+        peak = _rss("VmHWM")
+        setup = calls["first"] - t0
+        tasks = calls["n"]
+        size = _du(summary.path)
+        import pyarrow.parquet as pq
+        from dytem_fast.results import read_metadata
+
+        part = next(iter(sorted(summary.path.glob("part-*.parquet"))), None) if summary.path.is_dir() else None
+        part_meta = len(json.dumps(read_metadata(part))) if part is not None else None
+        rows = pq.ParquetFile(summary.path).metadata.num_rows if summary.path.is_file() else \
+            sum(pq.ParquetFile(p).metadata.num_rows for p in summary.path.glob("part-*.parquet"))
+        return {"variants": variants, "speeds": speeds, "points": variants * speeds,
+                "workers": workers, "tasks": tasks, "parts": summary.chunks,
+                "wall_s": wall, "setup_s": setup, "client_cpu_s": client_cpu,
+                "scheduler_cpu_s": s_cpu, "task_bytes": max(calls["bytes"] or [0]),
+                "client_rss_before": rss0, "client_peak": peak, "bytes_on_disk": size,
+                "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta}
+    finally:
+        for p in (work, sched):
+            if p is not None:
+                p.terminate()
+        for p in (work, sched):
+            if p is not None:
+                try:
+                    p.wait(30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def run_dry(variants: int, speeds: int, workers: int) -> dict:
+    code = (f"import json, bench_scale as B; "
+            f"print(json.dumps(B.dry_child({variants}, {speeds}, {workers})))")
+    env = C.subprocess_env(PYTHONPATH=os.pathsep.join([str(BENCH_DIR), str(C.ROOT)]))
+    _, proc = C.run_python(code, env=env, timeout=3600)
+    return C.last_json_line(proc)
+
+
+# ------------------------------------------------------------------ the projection
+def cluster_chunking(points: int, threads: int, point_s: float) -> int:
+    """Points per task the store would choose for a cluster of ``threads`` Dask threads."""
+    from dytem_fast import store
+
+    if hasattr(store, "cluster_chunk_points"):  # issue 17
+        return store.cluster_chunk_points(points, threads, point_s)
+    return max(1, min(store.default_chunk_points(points), math.ceil(points / (4 * threads))))
+
+
+def projection(dry: dict, point_cpu_s: float, *, points=10 ** 7, variants=10 ** 5,
+               threads=CLUSTER_THREADS) -> dict:
+    """Wall time of ``points`` on ``threads`` cores: the setup (grid build, linear in
+    the variants), then the largest of the compute, the client's serial time per task
+    and the scheduler's, as measured in the dry run."""
+    cp = cluster_chunking(points, threads, point_cpu_s)
+    tasks = math.ceil(points / cp)
+    client_per_task = max(0.0, dry["client_cpu_s"] - dry["setup_s"]) / dry["tasks"]
+    sched_per_task = dry["scheduler_cpu_s"] / dry["tasks"]
+    setup = dry["setup_s"] * variants / dry["variants"]
+    compute = points * point_cpu_s / threads
+    loop = max(compute, tasks * client_per_task, tasks * sched_per_task)
+    return {"points": points, "variants": variants, "threads": threads, "chunk_points": cp,
+            "tasks": tasks, "task_s": cp * point_cpu_s, "setup_s": setup, "compute_s": compute,
+            "client_s": tasks * client_per_task, "scheduler_s": tasks * sched_per_task,
+            "wall_s": setup + loop, "bound": max(("compute", compute), ("client", tasks * client_per_task),
+                                                 ("scheduler", tasks * sched_per_task), key=lambda t: t[1])[0]}
+
+
+# ------------------------------------------------------------------ the real run
+def real_child(variants: int, speeds: int, scheduler: str | None) -> dict:
+    import numpy as np
+    from dytem_fast import store
+    from dytem_fast.results import read_results
+
+    folder = Path(tempfile.mkdtemp(prefix="dytem-scale-real-"))
+    try:
+        path = design_sweep(folder, variants, speeds)
+        out = folder / "real.parquet"
+        t0 = time.perf_counter()
+        c0 = os.times()
+        summary = store.run_sweep(path, out, scheduler=scheduler, threads=None if scheduler else 2,
+                                  limit=10 ** 9)
+        c1 = os.times()
+        wall = time.perf_counter() - t0
+        # worker processes have ended: their CPU is in the children's times
+        cpu = (c1.user - c0.user + c1.system - c0.system + c1.children_user - c0.children_user
+               + c1.children_system - c0.children_system)
+        df = read_results(out)
+        ok = bool((df["status"] == "ok").all())
+        digest = __import__("hashlib").sha256()
+        for col in df.columns:
+            if df[col].dtype.kind in "fiub":
+                digest.update(np.ascontiguousarray(df[col].to_numpy()).tobytes())
+        return {"scheduler": scheduler or "threads:2", "points": summary.points, "wall_s": wall,
+                "cpu_s": cpu, "point_cpu_ms": cpu / summary.points * 1e3, "ok": ok,
+                "digest": digest.hexdigest()[:16], "parts": summary.chunks}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def run_real(variants: int, speeds: int, scheduler: str | None) -> dict:
+    code = (f"import json, bench_scale as B; "
+            f"print(json.dumps(B.real_child({variants}, {speeds}, {scheduler!r})))")
+    env = C.subprocess_env(PYTHONPATH=os.pathsep.join([str(BENCH_DIR), str(C.ROOT)]))
+    _, proc = C.run_python(code, env=env, timeout=3600)
+    return C.last_json_line(proc)
+
+
+# ------------------------------------------------------------------ the report
+def main(quick: bool = False, variants: int | None = None, speeds: int | None = None,
+         workers: int | None = None, real: tuple | None = None) -> C.Report:
+    rep = C.Report("scale", "Cluster scale: client, scheduler and files per task (issue 17)", quick)
+    if variants is None:
+        variants, speeds, workers = (100, 100, 2) if quick else (100_000, 100, 16)
+    speeds = speeds or 100
+    workers = workers or (2 if quick else 16)
+    dry = run_dry(variants, speeds, workers)
+    tasks = dry["tasks"]
+    client_ms = 1e3 * max(0.0, dry["client_cpu_s"] - dry["setup_s"]) / tasks
+    rows = [{"points": dry["points"], "variants": variants, "worker processes": workers,
+             "tasks": tasks, "parts": dry["parts"], "setup s (to first task)": dry["setup_s"],
+             "client CPU ms / task": client_ms,
+             "scheduler tasks / CPU s": tasks / max(dry["scheduler_cpu_s"], 1e-9),
+             "task kB": dry["task_bytes"] / 1e3,
+             "client peak MB": dry["client_peak"] / 1e6, "wall s": dry["wall_s"],
+             "on disk MB": dry["bytes_on_disk"] / 1e6, "layout": dry["layout"]}]
+    rep.table("Dry run (stub kernel) through dask scheduler + dask worker processes of 1 thread", rows)
+    if dry["rows"] != dry["points"]:
+        raise RuntimeError(f"the dry run wrote {dry['rows']} rows, not {dry['points']}")
+
+    point_cpu = ISSUE_POINT_CPU_S
+    if not quick:
+        rv, rs = real or (1000, 100)
+        runs = [run_real(rv, rs, None), run_real(rv, rs, "local:2")]
+        same = runs[0]["digest"] == runs[1]["digest"]
+        rep.table(f"Real run: System C, {rv * rs} points (50 + 10 cycles), threads against local:2",
+                  [{"backend": r["scheduler"], "points": r["points"], "wall s": r["wall_s"],
+                    "CPU s": r["cpu_s"], "CPU ms / point": r["point_cpu_ms"], "parts": r["parts"],
+                    "all ok": r["ok"], "bit-identical": same} for r in runs])
+        point_cpu = runs[0]["point_cpu_ms"] / 1e3
+        rep.target("local:2 CPU per point / threads", runs[1]["point_cpu_ms"] / runs[0]["point_cpu_ms"],
+                   1.15, higher=False, unit="x")
+        rep.require("local:2 rows bit-identical to threads", same)
+        rep.data.update(real=runs)
+    proj = projection(dry, point_cpu)
+    rep.table(f"Projection: {proj['points']:.0e} points, {proj['variants']:.0e} variants on "
+              f"100 x 32 cores ({point_cpu * 1e3:.2f} ms CPU per point)",
+              [{"chunk points": proj["chunk_points"], "tasks": proj["tasks"],
+                "task s": proj["task_s"], "client setup s": proj["setup_s"],
+                "compute s": proj["compute_s"], "client s (serial)": proj["client_s"],
+                "scheduler s (serial)": proj["scheduler_s"], "wall s": proj["wall_s"],
+                "bound by": proj["bound"]}])
+    per_variant_kb = dry["task_bytes"] / 1e3
+    rep.target("client CPU per task", client_ms, 2.0, higher=False, unit="ms")
+    rep.target("task payload", per_variant_kb, 300.0, higher=False, unit="kB",
+               gross=50_000.0 if not quick else None)
+    if not quick:
+        rep.target("grid ready to submit (setup)", dry["setup_s"], 10.0, higher=False, unit="s")
+        rep.target("client peak memory", dry["client_peak"] / 1e6, 500.0, higher=False, unit="MB")
+    rep.data.update(dry=dry, projection=proj)
+    return rep
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--variants", type=int)
+    ap.add_argument("--speeds", type=int)
+    ap.add_argument("--workers", type=int)
+    ap.add_argument("--real", type=int, nargs=2, metavar=("VARIANTS", "SPEEDS"))
+    a = ap.parse_args()
+    print(main(a.quick, a.variants, a.speeds, a.workers, tuple(a.real) if a.real else None).write())
