@@ -1,19 +1,23 @@
 """The Dask backend of :func:`dytem_fast.store.run_sweep`: chunks of grid points as tasks.
 
-What travels: each task gets the compact grid of its chunk (:meth:`Grid.subset`: the
-kernel's inputs once per system variant, and per point only its variant index and mesh
-frequency, 16 B) and the concatenated mesh tables (embedded when small, else scattered
-once to every worker). The worker wraps them in a :class:`~dytem_fast.sweeper.Grid` and calls
-``sweeper.run_grid`` with N threads over the GIL-free kernel; it returns only the raw
-reductions and status codes (0.3 kB a point). The client turns them into rows and writes
-the chunk's Parquet part (workers need neither the sweep file, nor its system files, nor
-the output folder: no shared file system). Shipping the arrays rather than the sweep
-text means the workers compute from exactly the bytes a local run uses (results equal
-bit for bit on the same CPU type), without rebuilding a grid per task (40 us a point) and
-without reading files that may not exist on a worker host.
+What travels: each task gets only the system variants its chunk uses
+(:meth:`Grid.chunk`: their kernel inputs and ISO views, renumbered; per point its
+variant index and mesh frequency, 16 B) and its rows' labels (slices of numpy columns);
+the concatenated mesh tables go once to every worker (``Client.scatter`` with
+``broadcast`` and ``hash``: content-addressed). So a task's bytes follow its chunk, not
+the grid: a chunk of 2000 points of a 10^5-variant grid is about 150 kB (669 kB for 200
+points of 1000 variants before issue 17, when every task carried every variant). The
+worker wraps them in a :class:`~dytem_fast.sweeper.Grid`, calls ``sweeper.run_grid`` with
+N threads over the GIL-free kernel, builds the chunk's rows and returns the part's
+Parquet bytes (:func:`~dytem_fast.store.encode_part`); the client only writes them
+(workers need neither the sweep file, nor its system files, nor the output folder: no
+shared file system). Shipping the arrays rather than the sweep text means the workers
+compute from exactly the bytes a local run uses (results equal bit for bit on the same
+CPU type) without reading files that may not exist on a worker host.
 
-Submission is a sliding window (twice the cluster's Dask threads, costliest chunks
-first), so the client and the scheduler hold only the chunks in flight. A worker lost
+Submission is a sliding window (twice the cluster's Dask threads, counted by
+``Client.nthreads`` at most every SLOTS_REFRESH_S, costliest chunks first), so the
+client and the scheduler hold only the chunks in flight. A worker lost
 mid-task is handled by Dask (its tasks go to other workers, ``allowed-failures`` times);
 a chunk that still fails is reported at the end, the other chunks are written, and
 ``--resume`` retries it. A task refuses to run on a worker whose dytem_fast, numba or
@@ -32,6 +36,8 @@ import signal
 import threading
 import time
 from urllib.parse import urlparse
+
+import numpy as np
 
 from .errors import ValidationError
 
@@ -167,15 +173,19 @@ class Backend:
                 parent.setLevel(level)
 
     # ---- the run
-    def run(self, grid, plan, todo: list[int], *, threads: int | None, on_done) -> None:
-        """Run the chunks ``todo``; ``on_done(i, red, status)`` is called in this thread as
-        each finishes. Raises :class:`~dytem_fast.store.IncompleteSweep` naming the chunks
+    def run(self, grid, plan, todo: list[int], *, threads: int | None, on_part,
+            categories: dict, identity: dict) -> None:
+        """Run the chunks ``todo``; each task returns its part's Parquet bytes
+        (:func:`~dytem_fast.store.encode_part` with ``identity``, the label columns typed
+        with ``categories``), and ``on_part(i, data)`` is called in this thread as each
+        finishes. Raises :class:`~dytem_fast.store.IncompleteSweep` naming the chunks
         that failed, after all the others are done."""
         from distributed import as_completed
 
         from .store import IncompleteSweep
 
         client = self.client
+        labels = label_columns(grid.labels)
         # the mesh tables once per worker, content-addressed (hash=True: a resume or a
         # second sweep of the same tables reuses them); a worker that joins later fetches
         # them from a peer
@@ -193,10 +203,13 @@ class Backend:
             i = next(pending, None)
             if i is None:
                 return False
-            # only the variants of the chunk; run_grid needs neither the labels nor the ISO
-            # views, and the tables were sent once, above
-            payload = dataclasses.replace(grid.chunk(plan.rows(i)), labels=None, tables=None, viso=())
-            fut = client.submit(_chunk_task, payload, tables_arg, threads, share, vers,
+            # only the variants of the chunk and its rows' labels; the tables were sent once,
+            # above
+            rows = plan.rows(i)
+            payload = dataclasses.replace(grid.chunk(rows, labels=False), tables=None)
+            lab = {c: v[rows[0]:rows[-1] + 1] if isinstance(v, np.ndarray) else v for c, v in labels.items()}
+            fut = client.submit(_chunk_task, payload, lab, tables_arg, threads, share, vers,
+                                categories, {**identity, "chunk": i}, (int(rows[0]), int(rows[-1]) + 1),
                                 key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
             futures[fut.key] = (i, fut)
             ac.add(fut)
@@ -210,11 +223,11 @@ class Backend:
         def take(fut) -> None:
             i, _ = futures.pop(fut.key)
             try:
-                red, status = fut.result()
+                data = fut.result()
             except Exception as exc:  # KilledWorker, or an error inside the task
                 failures.append((i, exc))
             else:
-                on_done(i, red, status)
+                on_part(i, data)
             fut.release()
 
         with _deferred_sigint() as interrupted:
@@ -396,15 +409,51 @@ def versions() -> dict:
     return {"dytem_fast": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 
 
-def _chunk_task(payload, tables, threads, host_share, client_versions):
-    """One chunk on a worker: the same kernel and run_grid as a local run."""
-    from .sweeper import run_grid
+def label_columns(labels) -> dict:
+    """The grid's row labels as numpy columns (text columns as category codes, with the
+    categories under ``"<name>:categories"``), made once per run so that a task's labels
+    are slices (views) of them, pickled as plain bytes."""
+    import pandas as pd
+
+    out = {}
+    for col in labels.columns:
+        v = labels[col]
+        if v.dtype.kind in "fiub":
+            out[col] = v.to_numpy()
+        else:
+            cat = pd.Categorical(v)
+            out[col] = np.asarray(cat.codes)
+            out[f"{col}:categories"] = list(cat.categories)
+    return out
+
+
+def _labels_frame(cols: dict):
+    """The inverse of :func:`label_columns` for a task's rows."""
+    import pandas as pd
+
+    data = {}
+    for col, v in cols.items():
+        if col.endswith(":categories"):
+            continue
+        cats = cols.get(f"{col}:categories")
+        data[col] = v if cats is None else pd.Categorical.from_codes(v, categories=cats)
+    return pd.DataFrame(data)
+
+
+def _chunk_task(payload, labels, tables, threads, host_share, client_versions, categories,
+                identity, span):
+    """One chunk on a worker: the same kernel, run_grid and part encoding as a local run;
+    returns the part's Parquet bytes."""
+    from . import sweeper
+    from .store import encode_part, part_frame
 
     mine = versions()
     if mine != client_versions:
         raise RuntimeError(f"this worker runs {mine}, the client {client_versions}: install the "
                            "same versions on every worker host (results must be identical)")
 
-    grid = dataclasses.replace(payload, tables=tuple(tables))
+    grid = dataclasses.replace(payload, tables=tuple(tables), labels=_labels_frame(labels))
     n = task_threads(threads, host_share)
-    return run_grid(grid, threads=n)
+    red, status = sweeper.run_grid(grid, threads=n)
+    rows = np.arange(span[0], span[1], dtype=np.int64)
+    return encode_part(part_frame(grid, rows, red, status, categories), identity)

@@ -31,6 +31,10 @@ META_KEY = b"dytem_fast"
 #: the metadata keys of the data checksum (see :func:`table_digest`) and of the
 #: metadata's own checksum (see :func:`meta_digest`)
 DIGEST_KEY, COLUMN_DIGESTS_KEY, META_DIGEST_KEY = "data_sha256", "column_sha256", "meta_sha256"
+#: the file of a dataset folder that holds its schema (with pandas' column types) and the
+#: run's metadata, once for all parts (the Parquet convention; readers of the folder skip
+#: names that start with "_")
+COMMON_METADATA = "_common_metadata"
 
 
 def meta_digest(meta: dict) -> str:
@@ -111,6 +115,102 @@ def table_digest(table) -> tuple[str, dict]:
     return total.hexdigest(), columns
 
 
+def _column_header(name: str, typ, rows: int) -> bytes:
+    import pyarrow as pa
+
+    typ = typ.value_type if pa.types.is_dictionary(typ) else typ
+    return f"{name}\0{str(typ).replace('large_', '')}\0{rows}\0".encode()
+
+
+def _plain(col):
+    """A column as one decoded array (dictionaries decoded)."""
+    import pyarrow as pa
+
+    arr = col.combine_chunks() if col.num_chunks != 1 else col.chunk(0)
+    return arr.dictionary_decode() if pa.types.is_dictionary(arr.type) else arr
+
+
+def _value_bytes(arr) -> bytes:
+    """The values of a decoded array as :func:`table_digest` hashes them (nulls filled),
+    strings without their separators."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    typ = arr.type
+    if pa.types.is_string(typ) or pa.types.is_large_string(typ):
+        return "\0".join(pc.fill_null(arr, "").to_pylist()).encode("utf-8", "surrogatepass")
+    fill = pa.scalar(False if pa.types.is_boolean(typ) else 0, typ)
+    filled = pc.fill_null(arr, fill) if arr.null_count else arr
+    return np.ascontiguousarray(filled.to_numpy(zero_copy_only=False)).tobytes()
+
+
+class StreamDigest:
+    """:func:`table_digest` of the concatenation of tables seen one at a time (a merge
+    that holds one part in memory): the same digest, bit for bit, as of the merged table.
+
+    A column's hash takes its null mask before its values, so the tables are passed
+    twice: :meth:`masks` with each table in order (only the masks of columns that hold
+    nulls are kept: one byte a row), then :meth:`values` with each again in the same
+    order; :meth:`result` gives (digest, per-column digests)."""
+
+    def __init__(self, schema, rows: int):
+        self.schema = schema
+        self.rows = int(rows)
+        self._masks: dict[str, list] = {name: [] for name in schema.names}
+        self._nulls = {name: False for name in schema.names}
+        self._hashers = None
+        self._first = {name: True for name in schema.names}
+
+    def masks(self, table) -> None:
+        for name in table.column_names:
+            col = table.column(name)
+            if col.null_count:
+                self._nulls[name] = True
+                self._masks[name].append(np.asarray(_plain(col).is_null()))
+            else:
+                self._masks[name].append(len(col))
+
+    def _start(self) -> None:
+        self._hashers = {}
+        for field in self.schema:
+            h = hashlib.sha256(_column_header(field.name, field.type, self.rows))
+            parts = self._masks.pop(field.name)
+            if self._nulls[field.name]:
+                mask = np.concatenate([m if isinstance(m, np.ndarray) else np.zeros(m, bool)
+                                       for m in parts])
+            else:
+                mask = np.zeros(self.rows, bool)
+            h.update(np.packbits(mask).tobytes())
+            self._hashers[field.name] = h
+
+    def values(self, table) -> None:
+        import pyarrow as pa
+
+        if self._hashers is None:
+            self._start()
+        for field in self.schema:
+            arr = _plain(table.column(field.name))
+            data = _value_bytes(arr)
+            is_str = pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type)
+            if is_str and not self._first[field.name]:
+                data = b"\0" + data  # the separator between the tables' strings
+            self._first[field.name] = False
+            self._hashers[field.name].update(data)
+
+    def result(self) -> tuple[str, dict]:
+        if self._hashers is None:
+            self._start()
+        total = hashlib.sha256()
+        for key, value in sorted((self.schema.metadata or {}).items()):
+            if key != META_KEY:
+                total.update(b"%d:%s=%d:%s;" % (len(key), key, len(value), value))
+        columns = {}
+        for name in self.schema.names:
+            columns[name] = self._hashers[name].hexdigest()[:16]
+            total.update(f"{name}={columns[name]};".encode())
+        return total.hexdigest(), columns
+
+
 def _metadata(df: pd.DataFrame, sweep_text: str | None, settings: dict | None,
               extra: dict | None) -> dict:
     meta = {
@@ -183,6 +283,24 @@ def write_atomic(table, path: str | Path) -> Path:
     return path
 
 
+def write_bytes_atomic(data: bytes, path: str | Path) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace`` (flushed
+    to disk first), as :func:`write_atomic` does for a table."""
+    path = Path(path)
+    fd, tmp = create_file(path, f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
 def write_results(df: pd.DataFrame, path: str | Path, *, sweep_text: str | None = None,
                   settings: dict | None = None) -> Path:
     """Write a result table to one Parquet file, atomically, with units and provenance."""
@@ -197,11 +315,28 @@ def read_metadata(path: str | Path) -> dict:
     import pyarrow.parquet as pq
 
     path = Path(path)
-    files = sorted(path.glob("*.parquet")) if path.is_dir() else [path]
+    if path.is_dir() and (path / COMMON_METADATA).is_file():  # a dataset of store format 3
+        files = [path / COMMON_METADATA]
+    else:  # a file, or a dataset whose every part carries the metadata (store format 2)
+        files = sorted(path.glob("*.parquet")) if path.is_dir() else [path]
     if not files:
         return {}
     raw = (pq.read_schema(files[0]).metadata or {}).get(META_KEY)
     return json.loads(raw) if raw else {}
+
+
+def common_schema(folder: Path):
+    """The schema (with pandas' column types) of a dataset folder's ``_common_metadata``,
+    or None where it has none (parts of store format 2 carry it themselves)."""
+    import pyarrow.parquet as pq
+
+    common = Path(folder) / COMMON_METADATA
+    if not common.is_file():
+        return None
+    try:
+        return pq.read_schema(common)
+    except Exception as exc:
+        raise ValidationError("results", str(common), f"is not a readable Parquet file ({exc})") from None
 
 
 def _check_data(path: Path) -> None:
@@ -221,6 +356,21 @@ def _check_data(path: Path) -> None:
                               "repairs it)")
 
 
+def _check_common(folder: Path) -> None:
+    """Raise if a dataset's _common_metadata differs from its checksum in the folder's
+    _manifest.json (its pandas column types are not covered by any other checksum)."""
+    common = folder / COMMON_METADATA
+    try:
+        entry = json.loads((folder / "_manifest.json").read_text(encoding="utf-8"))["common"]
+        ok = hashlib.sha256(common.read_bytes()).hexdigest() == entry["sha256"]
+    except Exception:
+        ok = False
+    if not ok:
+        raise ValidationError("results", str(common), "differs from its checksum in _manifest.json "
+                              "(a damaged dataset; `dytem verify` names what is wrong, `dytem sweep "
+                              "SWEEP --resume` repairs it)")
+
+
 def read_results(path: str | Path, *, verify: bool = True) -> pd.DataFrame:
     """Read a results file (or a dataset folder of parts) into a DataFrame with
     ``attrs["units"]``, ``attrs["sweep"]`` and ``attrs["settings"]``. ``verify``: check
@@ -237,7 +387,12 @@ def read_results(path: str | Path, *, verify: bool = True) -> pd.DataFrame:
             raise ValidationError("results", str(path), "folder holds no .parquet part")
         for f in files if verify else ():
             _check_data(Path(f))
-        df = ds.dataset(files, format="parquet").to_table().to_pandas()
+        # the parts carry only their identity; the column types pandas restores come
+        # from _common_metadata
+        schema = common_schema(path)
+        if verify and schema is not None:
+            _check_common(path)
+        df = ds.dataset(files, format="parquet", schema=schema).to_table().to_pandas()
     else:
         if verify:
             _check_data(path)

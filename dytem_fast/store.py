@@ -10,16 +10,24 @@ On-disk layout, for an output path ``results/x.parquet``:
 
 * while running, the parts live in the staging folder ``results/x.parquet.parts/``::
 
-      _manifest.json                       content hash, chunk size, chunk count, version
+      _manifest.json                       content hash, chunk size, chunk count, version,
+                                           the checksum of every part and of _common_metadata
+      _common_metadata                     the schema (pandas' column types) and the run's
+                                           dytem_fast metadata, once (a Parquet file of 0 rows)
       part-000000-<key>.parquet            grid rows [0, chunk_points)
       part-000001-<key>.parquet            ...
 
   ``<key>`` (16 hex digits) is derived from the sweep's content hash and the chunk size,
   so a part name says which sweep and which rows it holds. Each part is written to a
   hidden temporary name and moved into place with ``os.replace``: a part under its final
-  name is always complete. Every part carries the full ``dytem_fast`` metadata of
-  :mod:`dytem_fast.results` (units, sweep text, settings, version) plus ``content_hash``,
-  ``run_key``, ``chunk`` and ``chunks``.
+  name is always complete. A part carries only what identifies it (store format 3):
+  ``store_format``, ``content_hash``, ``run_key``, ``chunk``, ``chunks``,
+  ``chunk_points``, ``points`` and its data checksums; the units, the sweep text, the
+  settings, the provenance and the pandas column types are written once, in
+  ``_common_metadata``, and every part's columns must match its schema. (Store format
+  2, before issue 17, repeated all of it in every part: about 16 kB a part. Its
+  finished outputs are read and verified as before; an interrupted run of it is not
+  resumed by this version, which says so.)
 * when every chunk is done, the result is moved to the output path: one Parquet file
   (``layout="file"``; the default up to :data:`SINGLE_FILE_MAX_POINTS` points, what
   ``dytem sweep`` always wrote) or the staging folder itself renamed to
@@ -55,8 +63,17 @@ import numpy as np
 from .config import MAX_POINTS, _check_grid_size  # grids above MAX_POINTS are refused
 from .errors import ValidationError
 
-FORMAT = 2  # 2: byte and data checksums of every part in the manifest, the folder marker
+FORMAT = 3  # 3: run metadata once in _common_metadata, parts carry only their identity
+#: the store formats whose finished outputs are read and verified (2: every part carried
+#: the run's metadata and pandas' column types)
+READ_FORMATS = (2, 3)
+#: how often the manifest is rewritten while parts arrive, s (and once at the end): a
+#: part written since is found by its name and verified by its own checksum on resume
+MANIFEST_SAVE_S = 1.0
+#: rows of a row group of a merged file (the merge holds one row group and one part)
+MERGE_ROW_GROUP = 65_536
 MANIFEST = "_manifest.json"
+COMMON = "_common_metadata"  # results.COMMON_METADATA (not imported: results imports pandas)
 LOCK = "_lock"
 #: the file that marks a staging or dataset folder as written by dytem_fast: only a
 #: folder holding it is ever emptied or removed, and only of the names below
@@ -64,7 +81,7 @@ MARKER = "_dytem_fast"
 MARKER_TEXT = "dytem_fast sweep folder: written by `dytem sweep`; removed by it when done\n"
 _SHA = re.compile(r"[0-9a-f]{64}")
 MANIFEST_KEYS = {"format", "content_hash", "run_key", "points", "chunk_points", "chunks", "parts",
-                 "complete", "sweep_path", "title", "created"}
+                 "complete", "sweep_path", "title", "created", "common"}
 #: the default layout is one file up to this many points, a dataset folder above
 SINGLE_FILE_MAX_POINTS = 250_000
 LAYOUTS = ("auto", "file", "dataset")
@@ -209,7 +226,9 @@ def content_hash(text: str, grid) -> str:
     from . import __version__
 
     h = hashlib.sha256()
-    h.update(f"dytem_fast-store-{FORMAT}\0{__version__}\0".encode())
+    # the salt of store format 2, kept: the hash names the sweep, not the file layout, so
+    # that a finished output of format 2 is still recognised as this sweep's
+    h.update(f"dytem_fast-store-2\0{__version__}\0".encode())
     h.update(text.encode())
     h.update(json.dumps(dataclasses.asdict(grid.settings), sort_keys=True, default=str).encode())
     for arr in (grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id, grid.vw0,
@@ -226,6 +245,30 @@ def default_chunk_points(points: int) -> int:
     """About 256 chunks, each of 500 to 20000 points: a chunk runs for seconds to a
     minute on a worker, and a part is 0.1-5 MB."""
     return int(min(20_000, max(500, math.ceil(points / 256))))
+
+
+#: seconds a Dask task should run (long enough that the client's and the scheduler's
+#: cost per task, about a millisecond each, stays below 1 %; short enough that a lost
+#: worker or the last wave costs little)
+TASK_TARGET_S = 5.0
+#: at most this many parts (a dataset of more files is slow to list and to query)
+MAX_PARTS = 8192
+#: single-core seconds of one point of REFERENCE_CYCLES mesh cycles (System C, 2.3 ms at
+#: 50 + 10 cycles on the machine of issue 17): the task size where no estimate was timed
+REFERENCE_POINT_S = 4.6e-3
+
+
+def cluster_chunk_points(points: int, slots: int, point_s: float, *, threads_per_task: int = 1,
+                         target_s: float = TASK_TARGET_S, max_parts: int = MAX_PARTS) -> int:
+    """Points per chunk (one Dask task, one part) on a cluster of ``slots`` Dask threads,
+    each task running on ``threads_per_task`` cores, a point taking ``point_s``
+    single-core seconds: a task of about ``target_s``, but at least two tasks per slot
+    (the last wave is then at most half the run), and never more than ``max_parts``
+    parts. A rule of the cluster's size, not of the grid's shape."""
+    by_time = target_s * max(1, threads_per_task) / max(point_s, 1e-9)
+    by_slots = math.ceil(points / (2 * max(1, slots)))
+    cp = max(1.0, min(by_time, by_slots), math.ceil(points / max_parts))
+    return int(min(points, math.ceil(cp)))
 
 
 # ----------------------------------------------------------------- the estimate
@@ -297,9 +340,15 @@ def staging_dir(output: Path) -> Path:
 def chunk_frame(grid, rows: np.ndarray, red: np.ndarray, status: np.ndarray, categories: dict):
     """The result rows of one chunk, typed exactly as results_frame of the whole grid,
     with a leading ``point`` column (grid row number)."""
+    return part_frame(grid.subset(rows), rows, red, status, categories)
+
+
+def part_frame(sub, rows: np.ndarray, red: np.ndarray, status: np.ndarray, categories: dict):
+    """:func:`chunk_frame` from the chunk's own grid ``sub`` (its point j is grid row
+    rows[j]): what a Dask worker runs, with the chunk's variants only."""
     from .sweeper import results_frame
 
-    df = results_frame(grid.subset(rows), red, status)
+    df = results_frame(sub, red, status)
     if len(df) != rows.size:
         raise RuntimeError(f"chunk of {rows.size} points returned {len(df)} rows")
     for col, cats in categories.items():
@@ -308,6 +357,44 @@ def chunk_frame(grid, rows: np.ndarray, red: np.ndarray, status: np.ndarray, cat
     df.insert(0, "point", rows.astype(np.int64))
     df.attrs["units"] = {"point": "-", **units}
     return df
+
+
+def part_identity(plan: "Plan") -> dict:
+    """What a part of ``plan`` carries as metadata besides its data checksums (plus its
+    ``chunk``): the store format and the run it belongs to."""
+    return {"store_format": FORMAT, "content_hash": plan.content_hash, "run_key": plan.key,
+            "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": plan.points}
+
+
+def encode_part(df, identity: dict) -> bytes:
+    """The Parquet bytes of a part: its columns, and as metadata only ``identity`` and
+    the data checksums (no pandas metadata: the column types are in _common_metadata)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .results import with_metadata
+
+    table = pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(None)
+    sink = pa.BufferOutputStream()
+    pq.write_table(with_metadata(table, identity), sink)
+    return sink.getvalue().to_pybytes()
+
+
+def common_table(grid, categories: dict, meta: dict):
+    """The 0-row table of ``_common_metadata``: the parts' schema with pandas' column
+    types (from a chunk of no rows: the same code types every part) and ``meta``, the
+    run's metadata (units, sweep text, settings, provenance...)."""
+    import pyarrow as pa
+
+    from .kernel.pack import Settings  # noqa: F401  (the grid's settings type)
+    from .results import _metadata, with_metadata
+
+    none = np.zeros(0, dtype=np.int64)
+    df = chunk_frame(grid, none, np.zeros((0, grid.settings.reduction_size)), none, categories)
+    plain = df.copy(deep=False)
+    plain.attrs = {}
+    table = pa.Table.from_pandas(plain, preserve_index=False)
+    return with_metadata(table, _metadata(df, meta.pop("sweep"), meta.pop("settings"), meta))
 
 
 def _categories(grid) -> dict:
@@ -369,14 +456,20 @@ class Damaged(Exception):
     """A part or output that fails a check; the message says what is wrong."""
 
 
-def check_part(path: Path, plan: Plan, i: int, entry: dict | None = None):
+def check_part(path: Path, plan: Plan, i: int, entry: dict | None = None, schema=None):
     """The table of part ``i`` if it passes every check, else raise :class:`Damaged`:
     its bytes match the manifest's checksum (where the manifest has one), its data its
-    own checksum, its metadata this plan (run key, chunk) and its rows the chunk's grid
+    own checksum, its metadata this plan (run key, chunk), its columns the ``schema``
+    of _common_metadata (where given: store format 3) and its rows the chunk's grid
     rows."""
     table, meta = _read_checked(path, entry)
     if meta.get("run_key") != plan.key or meta.get("chunk") != i:
         raise Damaged("belongs to another run or chunk")
+    if schema is not None and not table.schema.equals(schema, check_metadata=False):
+        theirs = dict(zip(table.schema.names, table.schema.types))
+        bad = [n for n, t in zip(schema.names, schema.types) if theirs.get(n) != t] or \
+            sorted(set(theirs) - set(schema.names)) or ["?"]
+        raise Damaged(f"its columns differ from {COMMON} (column {bad[0]})")
     rows = plan.rows(i)
     if table.num_rows != rows.size or "point" not in table.column_names or \
             not np.array_equal(table.column("point").to_numpy(), rows):
@@ -437,8 +530,8 @@ def validate_manifest(m, points: int | None = None, content_hash: str | None = N
     def bad(key, rule):
         return Damaged(f"_manifest.json: {key} = {m.get(key)!r}: {rule}")
 
-    if m.get("format") != FORMAT:
-        raise bad("format", f"must be {FORMAT}")
+    if m.get("format") not in READ_FORMATS or isinstance(m.get("format"), bool):
+        raise bad("format", f"must be {FORMAT} (or {READ_FORMATS[0]}, read only)")
     if not isinstance(m.get("content_hash"), str) or not _SHA.fullmatch(m["content_hash"]):
         raise bad("content_hash", "must be 64 hex digits")
     if content_hash is not None and m["content_hash"] != content_hash:
@@ -471,6 +564,11 @@ def validate_manifest(m, points: int | None = None, content_hash: str | None = N
     for key in ("sweep_path", "title", "created"):
         if key in m and not isinstance(m[key], str):
             raise bad(key, "must be a string")
+    common = m.get("common")
+    if common is not None and (not isinstance(common, dict) or set(common) != {"sha256", "bytes"}
+                               or not isinstance(common["sha256"], str)
+                               or not _SHA.fullmatch(common["sha256"]) or not _is_int(common["bytes"])):
+        raise bad("common", f"must be {{sha256 (64 hex digits), bytes}} of {COMMON}")
     return plan
 
 
@@ -530,7 +628,7 @@ def _is_results_file(path: Path) -> bool:
 
 def _own_entries(folder: Path) -> list[Path]:
     """The files in one of our folders that dytem_fast writes (and so may remove)."""
-    names = {MANIFEST, LOCK, MARKER}
+    names = {MANIFEST, LOCK, MARKER, COMMON}
     return [p for p in folder.iterdir()
             if (p.name in names or (p.name.startswith("part-") and p.name.endswith(".parquet"))
                 or (p.name.startswith(".") and p.name.endswith(".tmp")))
@@ -622,6 +720,8 @@ def _plan_from_parts(staging: Path, n: int, chash: str) -> Plan | None:
             _, meta = _read_checked(p)
         except Damaged:
             continue
+        if meta.get("store_format") != FORMAT:
+            raise _old_format(staging)
         cp = meta.get("chunk_points")
         if meta.get("content_hash") == chash and _is_int(cp) and 1 <= cp <= MAX_POINTS:
             return Plan(n, cp, chash)
@@ -633,60 +733,148 @@ def _plan_from_parts(staging: Path, n: int, chash: str) -> Plan | None:
     return None
 
 
+def _old_format(folder: Path) -> ValidationError:
+    return ValidationError("resume", str(folder), "holds parts of dytem_fast's store format 2 (each "
+                           "part carrying the whole run's metadata), which this version does not "
+                           f"resume: it writes format {FORMAT} (the metadata once, in {COMMON}); finish "
+                           "that run with the version that started it, or delete the folder to "
+                           "start over")
+
+
 # ------------------------------------------------------------------- the merge
-def _final_meta(plan: Plan, layout: str, part_meta: dict, part_digests: list) -> dict:
+def _final_meta(plan: Plan, layout: str, common_meta: dict, part_digests: list) -> dict:
     from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY
 
     drop = ("chunk", DIGEST_KEY, COLUMN_DIGESTS_KEY, "meta_sha256")
-    meta = {k: v for k, v in part_meta.items() if not k.startswith("_") and k not in drop}
+    meta = {k: v for k, v in common_meta.items() if not k.startswith("_") and k not in drop}
     meta.update(content_hash=plan.content_hash, run_key=plan.key, chunks=plan.chunks,
                 chunk_points=plan.chunk_points, points=plan.points, layout=layout,
-                part_sha256=part_digests)
+                part_sha256=part_digests, store_format=FORMAT)
     return meta
 
 
-def _checked_parts(staging: Path, plan: Plan, entries: dict, save: Callable) -> list:
-    """Every part's table, each checked again right before the merge (bytes against the
-    manifest, data against its checksum); a part that fails now is removed and the run
-    stops with the --resume hint."""
-    tables = []
+def write_common(staging: Path, table) -> dict:
+    """Write ``_common_metadata`` (atomically); returns its manifest entry."""
+    from .results import write_atomic
+
+    path = write_atomic(table, staging / COMMON)
+    sha, size = file_sha256(path)
+    return {"sha256": sha, "bytes": size}
+
+
+def read_common(folder: Path, entry: dict | None):
+    """(schema, run metadata) of a folder's ``_common_metadata``, checked against the
+    manifest's ``entry`` and its own metadata checksum; raises :class:`Damaged`."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .results import META_KEY
+
+    path = folder / COMMON
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise Damaged(f"{COMMON} is missing") from None
+    if entry is None or len(data) != entry["bytes"] or hashlib.sha256(data).hexdigest() != entry["sha256"]:
+        raise Damaged(f"{COMMON}: its bytes differ from the checksum in {MANIFEST}")
+    try:
+        schema = pq.read_schema(pa.BufferReader(data))
+        meta = json.loads(schema.metadata[META_KEY])
+    except Exception as exc:
+        raise Damaged(f"{COMMON} is not a readable dytem_fast Parquet file ({type(exc).__name__})") from None
+    if not isinstance(meta, dict) or not _meta_intact(meta) or "meta_sha256" not in meta:
+        raise Damaged(f"{COMMON}: its dytem_fast metadata differ from their checksum")
+    return schema, meta
+
+
+def _part_table(staging: Path, plan: Plan, i: int, entries: dict, save: Callable, schema, *,
+                full: bool):
+    """Part ``i`` for the merge: every check of :func:`check_part` (``full``, the first
+    pass), else its bytes against the manifest's checksum (the later passes: the same
+    bytes). A part that fails is removed and the run stops with the --resume hint."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    name = plan.part_name(i)
+    try:
+        if full:
+            return check_part(staging / name, plan, i, entries.get(name), schema)
+        entry = entries.get(name)
+        data = (staging / name).read_bytes()
+        if entry is None or len(data) != entry["bytes"] or hashlib.sha256(data).hexdigest() != entry["sha256"]:
+            raise Damaged("its bytes differ from the checksum in _manifest.json")
+        return pq.read_table(pa.BufferReader(data))
+    except (Damaged, OSError) as exc:
+        _remove(staging / name)
+        entries.pop(name, None)
+        save(True)
+        why = exc if isinstance(exc, Damaged) else f"cannot be read ({exc})"
+        raise IncompleteSweep(f"part {name} {why} at the merge; it was removed: rerun with "
+                              "--resume to compute it") from None
+
+
+def _merge(staging: Path, tmp: Path, plan: Plan, entries: dict, save: Callable, schema,
+           common_meta: dict) -> None:
+    """The parts merged into one Parquet file ``tmp``, streamed: one part in memory at a
+    time beside the writer's row group. Three passes over the parts: (1) each checked in full and
+    its null masks taken, (2) the values hashed (the data checksum of the merged table,
+    :class:`~dytem_fast.results.StreamDigest`, equal to ``table_digest`` of it), (3) each
+    written as a row group under the metadata that carries that checksum."""
+    import pyarrow.parquet as pq
+
+    from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY, META_DIGEST_KEY, META_KEY, StreamDigest, meta_digest
+
+    pandas_meta = {k: v for k, v in (schema.metadata or {}).items() if k != META_KEY}
+    plain = schema.remove_metadata().with_metadata(pandas_meta)
+    stream = StreamDigest(plain, plan.points)
+    digests = []
     for i in range(plan.chunks):
-        name = plan.part_name(i)
-        try:
-            tables.append(check_part(staging / name, plan, i, entries.get(name)))
-        except Damaged as exc:
-            _remove(staging / name)
-            entries.pop(name, None)
-            save()
-            raise IncompleteSweep(f"part {name} {exc} at the merge; it was removed: rerun with "
-                                  "--resume to compute it") from None
-    return tables
+        table = _part_table(staging, plan, i, entries, save, schema, full=True)
+        digests.append(json.loads(table.schema.metadata[META_KEY])[DIGEST_KEY])
+        stream.masks(table)
+        del table
+    for i in range(plan.chunks):
+        stream.values(_part_table(staging, plan, i, entries, save, schema, full=False))
+    digest, columns = stream.result()
+    body = json.loads(json.dumps({**_final_meta(plan, "file", common_meta, digests),
+                                  DIGEST_KEY: digest, COLUMN_DIGESTS_KEY: columns}, default=str))
+    body[META_DIGEST_KEY] = meta_digest(body)
+    final = plain.with_metadata({**pandas_meta, META_KEY: json.dumps(body).encode()})
+    import pyarrow as pa
+
+    with open(tmp, "wb") as fh:
+        with pq.ParquetWriter(fh, final) as writer:
+            group, rows = [], 0
+
+            def flush():
+                writer.write_table(pa.concat_tables(group), row_group_size=max(1, rows))
+                group.clear()
+
+            for i in range(plan.chunks):  # parts gathered into row groups of MERGE_ROW_GROUP rows
+                group.append(_part_table(staging, plan, i, entries, save, schema, full=False))
+                rows += group[-1].num_rows
+                if rows >= MERGE_ROW_GROUP:
+                    flush()
+                    rows = 0
+            if group:
+                flush()
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def _finalize(staging: Path, output: Path, plan: Plan, layout: str, entries: dict,
-              save: Callable, force: bool) -> list[str]:
+              save: Callable, force: bool, common: tuple) -> list[str]:
     """Move the complete set of parts to the output path: merged into one file, or the
     folder renamed. The previous output is replaced only once the new one is complete.
     Returns notes for the user (a staging folder that held foreign files)."""
-    import pyarrow as pa
-
-    from .results import DIGEST_KEY, META_KEY, with_metadata, write_atomic
-
-    tables = _checked_parts(staging, plan, entries, save)
-    metas = [json.loads(t.schema.metadata[META_KEY]) for t in tables]
-    digests = [m[DIGEST_KEY] for m in metas]
+    schema, common_meta = common
     check_output(output, force=force)  # again: the path may have changed while we ran
     notes = []
     if layout == "file":
-        pandas_meta = {k: v for k, v in (tables[0].schema.metadata or {}).items() if k != META_KEY}
-        table = pa.concat_tables([t.replace_schema_metadata(None) for t in tables])
-        del tables
-        table = with_metadata(table.replace_schema_metadata(pandas_meta),
-                              _final_meta(plan, "file", metas[0], digests))
         tmp = output.with_name(f".{output.name}.merge-{os.getpid()}.parquet.tmp")
         trash = None
         try:
-            write_atomic(table, tmp)
+            _merge(staging, tmp, plan, entries, save, schema, common_meta)
             trash = _move_aside(output) if output.is_dir() or output.is_symlink() else None
             os.replace(tmp, output)
         finally:
@@ -695,7 +883,8 @@ def _finalize(staging: Path, output: Path, plan: Plan, layout: str, entries: dic
         if not _remove_ours(staging):
             notes.append(f"{staging} holds files dytem_fast did not write; they were left there")
     else:
-        del tables
+        for i in range(plan.chunks):  # each checked again right before it becomes the output
+            _part_table(staging, plan, i, entries, save, schema, full=True)
         manifest = _read_manifest(staging) or {}
         _write_json_atomic({**manifest, "complete": True}, staging / MANIFEST)
         with contextlib.suppress(FileNotFoundError):
@@ -707,29 +896,48 @@ def _finalize(staging: Path, output: Path, plan: Plan, layout: str, entries: dic
 
 
 def _output_state(output: Path) -> dict | None:
-    """The metadata of a finished output (file or dataset folder), or None."""
+    """The metadata of a finished output (file or dataset folder), or None. A dataset
+    whose _common_metadata cannot be read is described by its manifest (the run it
+    belongs to), so that a resume repairs it rather than starting over."""
     from .results import read_metadata
 
     if not output.exists():
         return None
     try:
-        return read_metadata(output)
+        meta = read_metadata(output)
+        if not output.is_dir() or _meta_intact(meta):
+            return meta
     except Exception:
+        if not output.is_dir():
+            return None
+    raw = _read_manifest(output)
+    if raw is None or raw.get("format") != FORMAT:
         return None
+    return {k: raw[k] for k in ("content_hash", "chunks", "chunk_points", "points") if k in raw} | \
+        {"store_format": FORMAT}
 
 
 def _tally(output: Path) -> tuple[int, int, int, list]:
-    """(rows, failed, unsettled, first failures) of a finished output."""
+    """(rows, failed, unsettled, first failures) of a finished output, streamed by
+    record batch (a few columns of one batch in memory at a time)."""
     import pyarrow.dataset as ds
 
     src = sorted(str(p) for p in output.glob("*.parquet")) if output.is_dir() else str(output)
     cols = ["point", "system", "rpm", "status", "message", "settled"]
-    df = ds.dataset(src, format="parquet").to_table(columns=cols).to_pandas()
-    bad = df[df["status"].astype(str) != "ok"]
-    failures = [{"point": int(r.point), "system": str(r.system), "rpm": float(r.rpm),
-                 "status": str(r.status), "message": str(r.message)}
-                for r in bad.head(5).itertuples()]
-    return len(df), len(bad), int((~df["settled"].astype(bool)).sum()), failures
+    rows = failed = unsettled = 0
+    failures: list = []
+    for batch in ds.dataset(src, format="parquet").to_batches(columns=cols, use_threads=False):
+        if not batch.num_rows:
+            continue
+        df = batch.to_pandas()
+        rows += len(df)
+        bad = df[df["status"].astype(str) != "ok"]
+        failed += len(bad)
+        unsettled += int((~df["settled"].astype(bool)).sum())
+        failures += [{"point": int(r.point), "system": str(r.system), "rpm": float(r.rpm),
+                      "status": str(r.status), "message": str(r.message)}
+                     for r in bad.head(5 - len(failures)).itertuples()] if len(failures) < 5 else []
+    return rows, failed, unsettled, failures
 
 
 # ------------------------------------------------------------------ the backends
@@ -859,6 +1067,7 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
 
         backend = D.connect(scheduler, security=security, notify=notify)
     try:
+        est = None
         if n > limit or work_units(spec) > limit:  # many points, or few of much work each
             if backend is not None:
                 cores = backend.cores()
@@ -872,8 +1081,12 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
                     "grid", n, f"{est}; above the limit of {limit} points (of {REFERENCE_CYCLES} "
                                "mesh cycles each) without confirmation (pass --yes to start)")
         grid = grid_of(spec)
-        if backend is not None and chunk_points is None:  # enough tasks for every Dask slot
-            chunk_points = max(1, min(default_chunk_points(n), math.ceil(n / (4 * backend.slots()))))
+        if backend is not None and chunk_points is None:  # from the cluster and the task time
+            point_s = est.per_point_s if est is not None else \
+                REFERENCE_POINT_S * work_units(spec) / max(1, n)
+            slots = backend.slots()
+            per_task = max(1, backend.cores() // slots) if threads is None else int(threads)
+            chunk_points = cluster_chunk_points(n, slots, point_s, threads_per_task=per_task)
         summary = _execute(spec, grid, out, backend, threads, resume, progress, chunk_points, layout,
                            force, notify)
     finally:
@@ -885,7 +1098,7 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
 
 def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, chunk_points,
              layout: str, force: bool, notify: Callable[[str], None]) -> SweepSummary:
-    from .results import to_table, write_atomic
+    from .results import write_bytes_atomic
 
     n = grid.size
     settings = dict(grid.settings.__dict__)
@@ -897,6 +1110,9 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             notify(f"{out}: its dytem_fast metadata fail their checksum; recomputing it")
             prior = None
         if prior and prior.get("content_hash") is not None:
+            if out.is_dir() and prior.get("store_format") != FORMAT and prior["content_hash"] == chash \
+                    and verify(out, points=n, content_hash=chash):
+                raise _old_format(out)  # a damaged dataset of format 2: not repaired in place
             if prior["content_hash"] != chash:
                 raise ValidationError("resume", str(spec.path), f"{out} was written by a different "
                                       f"sweep (content hash {str(prior['content_hash'])[:12]} != "
@@ -926,6 +1142,8 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             raise ValidationError("output", str(out), f"an interrupted run of this output exists in "
                                   f"{staging} ({len(parts)} of {total} parts); "
                                   "rerun with --resume to finish it, or delete that folder to start over")
+        if resume and parts and isinstance(raw, dict) and raw.get("format") == 2:
+            raise _old_format(staging)
         plan, entries = None, {}
         if resume and raw is not None:
             if isinstance(raw.get("content_hash"), str) and raw["content_hash"] != chash and \
@@ -955,10 +1173,15 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                     "sweep_path": str(spec.path), "title": str(spec.title),
                     "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "parts": entries}
         lock = threading.Lock()
+        saved = [-math.inf]
 
-        def save() -> None:
+        def save(now: bool = False) -> None:
+            """The manifest, at most every MANIFEST_SAVE_S (a part written since is
+            found by name and verified by its own checksum on resume); ``now``: at once."""
             with lock:
-                _write_json_atomic(manifest, staging / MANIFEST)
+                if now or time.monotonic() - saved[0] >= MANIFEST_SAVE_S:
+                    _write_json_atomic(manifest, staging / MANIFEST)
+                    saved[0] = time.monotonic()
 
         if layout == "auto":
             layout = "file" if n <= SINGLE_FILE_MAX_POINTS else "dataset"
@@ -971,6 +1194,14 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
         for name in list(entries):
             if name not in expected:
                 entries.pop(name)
+        cats = _categories(grid)
+        # the schema and the run's metadata, once (rewritten by every start: they are this
+        # sweep's, whose content hash the parts carry)
+        common = common_table(grid, cats, {
+            "sweep": spec.text, "settings": settings, "systems": _systems_provenance(spec),
+            **part_identity(plan), "sweep_path": str(spec.path), "title": str(spec.title)})
+        manifest["common"] = write_common(staging, common)
+        schema, _ = read_common(staging, manifest["common"])  # as read back (dictionaries: int32)
         todo, skipped = [], 0
         for i in range(plan.chunks):
             name = plan.part_name(i)
@@ -980,7 +1211,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                 todo.append(i)
                 continue
             try:
-                check_part(p, plan, i, entries.get(name))
+                check_part(p, plan, i, entries.get(name), schema)
             except Damaged as exc:
                 notify(f"part {name} {exc}: recomputed")
                 _remove(p)
@@ -990,8 +1221,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             if name not in entries:  # written just before a kill, or the manifest was rebuilt
                 entries[name] = _entry(p, plan.rows(i).size)
             skipped += 1
-        save()
-        cats = _categories(grid)
+        save(True)
         done_points = [n - sum(plan.rows(i).size for i in todo)]
 
         def on_points(k: int) -> None:
@@ -1001,39 +1231,45 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                     progress(done_points[0], n)
 
         computed = [0]
-        extra_meta = {"systems": _systems_provenance(spec)}
+        identity = part_identity(plan)
+
+        def on_part(i: int, data: bytes) -> None:
+            """Store the Parquet bytes of part ``i`` (encoded here or on a worker)."""
+            path = write_bytes_atomic(data, staging / plan.part_name(i))
+            entry = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
+                     "rows": int(plan.rows(i).size)}
+            with lock:
+                entries[path.name] = entry
+            save()
+            computed[0] += 1
 
         def on_done(i: int, red, status) -> None:
             rows = plan.rows(i)
-            df = chunk_frame(grid, rows, red, status, cats)
-            extra = {"content_hash": plan.content_hash, "run_key": plan.key, "chunk": i,
-                     "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": n,
-                     "sweep_path": str(spec.path), **extra_meta}
-            path = staging / plan.part_name(i)
-            write_atomic(to_table(df, spec.text, settings, extra), path)
-            with lock:
-                entries[path.name] = _entry(path, rows.size)
-            save()
-            computed[0] += 1
+            on_part(i, encode_part(chunk_frame(grid, rows, red, status, cats), {**identity, "chunk": i}))
 
         if progress is not None:
             progress(done_points[0], n)
         name = "none"
-        if todo and backend is None:
-            _run_threads(grid, plan, todo, threads, on_done, on_points)
-            name = "threads"
-        elif todo:
-            def on_chunk(i, red, status):
-                on_done(i, red, status)
-                on_points(plan.rows(i).size)
+        try:
+            if todo and backend is None:
+                _run_threads(grid, plan, todo, threads, on_done, on_points)
+                name = "threads"
+            elif todo:
+                def on_chunk(i, data):
+                    on_part(i, data)
+                    on_points(plan.rows(i).size)
 
-            backend.run(grid, plan, todo, threads=threads, on_done=on_chunk)
-            name = backend.name
+                backend.run(grid, plan, todo, threads=threads, on_part=on_chunk,
+                            categories=cats, identity=identity)
+                name = backend.name
+        finally:  # the parts written, also those of an interrupted run
+            save(True)
         missing = [i for i in range(plan.chunks) if not (staging / plan.part_name(i)).exists()]
         if missing:
             raise IncompleteSweep(f"{len(missing)} of {plan.chunks} parts were not written (first: "
                                   f"chunk {missing[0]}); rerun with --resume to compute them")
-        for note in _finalize(staging, out, plan, layout, entries, save, force):
+        for note in _finalize(staging, out, plan, layout, entries, save, force,
+                              (schema, json.loads(schema.metadata[b"dytem_fast"]))):
             notify(note)
     rows, failed, unsettled, failures = _tally(out)
     return SweepSummary(out, rows, failed, computed[0], skipped, 0.0, unsettled, plan.chunks,
@@ -1087,9 +1323,11 @@ def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bo
         return
     from .results import table_digest
 
-    drop = ("part_sha256", "layout", "data_sha256", "column_sha256", "meta_sha256")
-    base = {k: v for k, v in prior.items() if k not in drop}
-    pandas_meta = {k: v for k, v in (table.schema.metadata or {}).items() if k != META_KEY}
+    # the parts' checksums of store format 3 cover their data alone; those of format 2
+    # also pandas' metadata, which its parts carried
+    pandas_meta = None if prior.get("store_format") == FORMAT else \
+        {k: v for k, v in (table.schema.metadata or {}).items() if k != META_KEY}
+    identity = part_identity(plan)
     entries = {}
     for i in range(plan.chunks):
         rows = plan.rows(i)
@@ -1100,7 +1338,7 @@ def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bo
                 not np.array_equal(sl.column("point").to_numpy(), rows):
             continue
         path = staging / plan.part_name(i)
-        write_atomic(with_metadata(sl, {**base, "chunk": i}), path)
+        write_atomic(with_metadata(sl.replace_schema_metadata(None), {**identity, "chunk": i}), path)
         entries[path.name] = _entry(path, rows.size)
     _write_json_atomic({"format": FORMAT, "content_hash": chash, "run_key": plan.key, "points": n,
                         "chunk_points": cp, "chunks": plan.chunks, "parts": entries},
@@ -1152,13 +1390,24 @@ def _check_statistics(path: Path) -> list[str]:
         rg = pf.metadata.row_group(g)
         table = None
         for j in range(rg.num_columns):
-            col = rg.column(j)
-            st = col.statistics
-            if st is None or not st.has_min_max or col.path_in_schema not in pf.schema_arrow.names:
+            try:  # a flipped bit in the footer can leave a column's record unreadable
+                col = rg.column(j)
+                st, name = col.statistics, col.path_in_schema
+                if st is not None and st.has_min_max:
+                    st.min, st.max  # noqa: B018  (decoded here, compared below)
+            except Exception as exc:
+                out.append(f"{path.name}: the footer's record of column {j} in row group {g} is "
+                           f"damaged ({type(exc).__name__})")
+                continue
+            if st is None or not st.has_min_max or name not in pf.schema_arrow.names:
                 continue
             if table is None:
-                table = pf.read_row_group(g)
-            arr = table.column(col.path_in_schema)
+                try:
+                    table = pf.read_row_group(g)
+                except Exception as exc:
+                    out.append(f"{path.name}: row group {g} cannot be read ({type(exc).__name__})")
+                    break
+            arr = table.column(name)
             if arr.null_count == len(arr):
                 continue
             try:
@@ -1167,7 +1416,7 @@ def _check_statistics(path: Path) -> list[str]:
             except Exception:
                 continue
             if isinstance(lo, (int, float)) and not isinstance(lo, bool) and (st.min != lo or st.max != hi):
-                out.append(f"{path.name}: the statistics of column {col.path_in_schema} in row group "
+                out.append(f"{path.name}: the statistics of column {name} in row group "
                            f"{g} disagree with its data")
     return out
 
@@ -1185,6 +1434,15 @@ def _verify_dataset(folder: Path, points, chash) -> list[str]:
         problems.append("_manifest.json does not mark the dataset complete (an interrupted run: "
                         "dytem sweep --resume)")
     entries = raw.get("parts", {})
+    schema = None
+    if raw.get("format") == FORMAT:  # the schema and metadata of every part, once
+        try:
+            schema, meta = read_common(folder, raw.get("common"))
+        except Damaged as exc:
+            problems.append(str(exc))
+        else:
+            if meta.get("run_key") != plan.key:
+                problems.append(f"{COMMON} belongs to another run")
     expected = {plan.part_name(i) for i in range(plan.chunks)}
     for p in _parts_in(folder):
         if p.name not in expected:
@@ -1196,7 +1454,7 @@ def _verify_dataset(folder: Path, points, chash) -> list[str]:
                             else f"{name} is missing")
             continue
         try:
-            check_part(folder / name, plan, i, entries[name])
+            check_part(folder / name, plan, i, entries[name], schema)
         except Damaged as exc:
             problems.append(f"{name} {exc}")
             continue

@@ -116,16 +116,18 @@ class Grid:
         return dataclasses.replace(self, labels=labels, variant=self.variant[rows],
                                    fmesh=self.fmesh[rows])
 
-    def chunk(self, rows) -> "Grid":
+    def chunk(self, rows, labels: bool = True) -> "Grid":
         """The grid of ``rows`` with only the variants those rows use (renumbered in
         order), for a task's payload: its size follows the chunk, not the grid (a chunk
         of 1000 points of a 1e5-variant grid carries about 10 variants, not 1e5). The
         mesh tables and their numbering are kept whole (they travel once per worker),
         and the kernel reads every point's inputs by its variant index, so it sees the
-        same bytes as in the whole grid (results equal bit for bit)."""
+        same bytes as in the whole grid (results equal bit for bit). ``labels`` False
+        leaves the row labels out."""
         rows = np.asarray(rows, dtype=np.int64)
         used, local = np.unique(self.variant[rows], return_inverse=True)
-        labels = self.labels.iloc[rows].reset_index(drop=True) if self.labels is not None else None
+        keep = labels and self.labels is not None
+        labels = self.labels.iloc[rows].reset_index(drop=True) if keep else None
         return dataclasses.replace(
             self, labels=labels, variant=local.astype(np.int64).reshape(-1), fmesh=self.fmesh[rows],
             vparams=self.vparams[used], vy0s=self.vy0s[used], vtable_id=self.vtable_id[used],

@@ -356,3 +356,125 @@ def test_reading_a_damaged_file_is_an_error_not_a_wrong_value(base, tmp_path):
     res = CliRunner().invoke(app, ["peaks", str(out)])
     assert res.exit_code == 2 and res.stderr.startswith("error: results") and "Traceback" not in res.output
     assert len(res.stderr.splitlines()) == 1
+
+
+# ------------------------------------------- issue 17: metadata once, streamed merge
+def test_a_part_whose_columns_differ_from_the_common_metadata_is_recomputed(base, tmp_path):
+    """A part carries only its identity and checksums; its column types are those of
+    _common_metadata. A part rewritten with another type (its own checksums and the
+    manifest's made to match) is still caught, by the common schema, and recomputed."""
+    import pyarrow as pa
+
+    from dytem_fast.results import COLUMN_DIGESTS_KEY, DIGEST_KEY, META_DIGEST_KEY, with_metadata
+
+    out = staged(base, tmp_path)
+    staging = store.staging_dir(out)
+    part = sorted(staging.glob("part-*.parquet"))[2]
+    table = pq.read_table(part)
+    meta = json.loads(table.schema.metadata[META_KEY])
+    ident = {k: v for k, v in meta.items() if k not in (DIGEST_KEY, COLUMN_DIGESTS_KEY, META_DIGEST_KEY)}
+    i = table.schema.get_field_index("df_pinion")
+    forged = table.set_column(i, "df_pinion", table.column(i).cast(pa.float32()))
+    write_atomic(with_metadata(forged.replace_schema_metadata(None), ident), part)
+    store._read_checked(part)  # its own checksums pass
+    m = json.loads((staging / store.MANIFEST).read_text())
+    m["parts"][part.name] = store._entry(part, CHUNK)  # and the manifest's
+    (staging / store.MANIFEST).write_text(json.dumps(m))
+    notes = []
+    s = run_sweep(base["spec"], out, resume=True, threads=1, notify=notes.append)
+    assert (s.computed, s.skipped) == (1, 4)
+    assert any(part.name in n and "_common_metadata" in n and "df_pinion" in n for n in notes), notes
+    same_table(read_results(out), base["clean"])
+
+
+def test_a_truncated_staged_part_is_recomputed(base, tmp_path):
+    out = staged(base, tmp_path)
+    part = sorted(store.staging_dir(out).glob("part-*.parquet"))[3]
+    part.write_bytes(part.read_bytes()[: len(part.read_bytes()) // 2])
+    s = run_sweep(base["spec"], out, resume=True, threads=1)
+    assert (s.computed, s.skipped) == (1, 4)
+    same_table(read_results(out), base["clean"])
+
+
+def test_a_damaged_common_metadata_of_a_dataset_is_found_and_repaired(base, tmp_path):
+    out = tmp_path / "out.parquet"
+    shutil.copytree(base["dataset"], out)
+    common = out / store.COMMON
+    data = bytearray(common.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    common.write_bytes(bytes(data))
+    problems = store.verify(out)
+    assert any("_common_metadata" in p for p in problems), problems
+    s = run_sweep(base["spec"], out, resume=True, threads=1)
+    assert s.computed == 0 and out.is_dir() and store.verify(out) == []
+    same_table(read_results(out), base["clean"])
+
+
+def test_a_crash_during_the_merge_leaves_the_parts_and_no_output(base, tmp_path, monkeypatch):
+    """The merge streams the parts into a temporary file: a crash (here Ctrl-C) in the
+    middle of it leaves no output, no half file, and every part; a resume merges them."""
+    out = staged(base, tmp_path)
+    staging = store.staging_dir(out)
+    before = {p.name: p.read_bytes() for p in staging.glob("part-*.parquet")}
+    real = pq.ParquetWriter.write_table
+
+    def crash(self, *a, **k):
+        real(self, *a, **k)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_table", crash)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(base["spec"], out, resume=True, threads=1)
+    monkeypatch.undo()
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [staging.name]  # no temporary beside it
+    assert {p.name: p.read_bytes() for p in staging.glob("part-*.parquet")} == before
+    s = run_sweep(base["spec"], out, resume=True, threads=1)
+    assert (s.computed, s.skipped) == (0, 5)
+    same_table(read_results(out), base["clean"])
+
+
+def test_a_staged_run_of_store_format_2_is_refused_naming_the_folder_and_the_rule(base, tmp_path):
+    out = staged(base, tmp_path)
+    staging = store.staging_dir(out)
+    mpath = staging / store.MANIFEST
+    m = json.loads(mpath.read_text())
+    mpath.write_text(json.dumps({**m, "format": 2}))
+    with pytest.raises(ValidationError, match="store format 2") as err:
+        run_sweep(base["spec"], out, resume=True, threads=1)
+    assert err.value.key == "resume" and str(staging) in str(err.value)
+    assert len(list(staging.glob("part-*.parquet"))) == 5  # nothing lost
+    mpath.unlink()  # without a manifest: the parts say which format they are
+    for p in staging.glob("part-*.parquet"):
+        table = pq.read_table(p)
+        meta = json.loads(table.schema.metadata[META_KEY])
+        meta.pop("store_format")
+        from dytem_fast.results import with_metadata
+
+        write_atomic(with_metadata(table.replace_schema_metadata(None),
+                                   {k: v for k, v in meta.items() if not k.endswith("sha256")}), p)
+    with pytest.raises(ValidationError, match="store format 2"):
+        run_sweep(base["spec"], out, resume=True, threads=1)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_bits_flipped_in_the_common_metadata_of_a_dataset(base, tmp_path, seed):
+    """Wherever the flip lands in _common_metadata, verify finds it and a resume repairs
+    the dataset from its parts (none recomputed)."""
+    rng = random.Random(4000 + seed)
+    for case in range(8):
+        out = tmp_path / f"c{case}" / "out.parquet"
+        shutil.copytree(base["dataset"], out)
+        flip_bit(out / store.COMMON, rng)
+        assert any("_common_metadata" in p for p in store.verify(out))
+        s = run_sweep(base["spec"], out, resume=True, threads=1)
+        assert s.computed == 0 and store.verify(out) == []
+        same_table(read_results(out), base["clean"])
+
+
+def test_reading_a_dataset_with_a_damaged_common_metadata_is_an_error(base, tmp_path):
+    out = tmp_path / "out.parquet"
+    shutil.copytree(base["dataset"], out)
+    flip_bit(out / store.COMMON, random.Random(5))
+    with pytest.raises(ValidationError, match="_common_metadata"):
+        read_results(out)

@@ -213,20 +213,20 @@ def test_a_read_only_output_folder_is_one_line(tmp_path, monkeypatch):
 
 def test_a_full_disk_keeps_the_parts_and_gives_the_resume_hint(tmp_path, monkeypatch):
     path = sweep_file(tmp_path)
-    real = results.write_atomic
+    real = results.write_bytes_atomic  # the parts' writer (the store encodes them as bytes)
     count = [0]
 
-    def full_after_two(table, p):
+    def full_after_two(data, p):
         count[0] += 1
         if count[0] > 2:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(p))
-        return real(table, p)
+        return real(data, p)
 
-    monkeypatch.setattr(results, "write_atomic", full_after_two)
+    monkeypatch.setattr(results, "write_bytes_atomic", full_after_two)
     res = runner.invoke(app, ["sweep", str(path), "--chunk-points", "1"])
     line = one_error_line(res, "No space left on device", "--resume", "2 complete parts")
     assert "res.parquet.parts" in line
-    monkeypatch.setattr(results, "write_atomic", real)
+    monkeypatch.setattr(results, "write_bytes_atomic", real)
     res = runner.invoke(app, ["sweep", str(path), "--resume"])
     assert res.exit_code == 0 and "2 of 3 parts were already done" in res.output, res.output
 

@@ -6,6 +6,7 @@ so the chunked writer is compared with the plain sweeper, not with itself."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -22,7 +23,7 @@ import pytest
 
 from dytem_fast.config import load_sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.results import read_results
+from dytem_fast.results import read_metadata, read_results
 from dytem_fast import store
 from dytem_fast.store import ConfirmationRequired, run_sweep
 from dytem_fast.sweeper import results_frame, run_grid
@@ -101,10 +102,17 @@ def test_dataset_layout_reads_as_one_table(tiny):
                                        for i in range(4)]
     ref = reference(tiny)
     same_rows(read_results(s.path), ref)
-    # every part keeps the package metadata
-    for p in parts:
-        meta = json.loads(pq.read_schema(p).metadata[b"dytem_fast"])
-        assert meta["sweep"] == tiny.read_text() and "units" in meta and meta["run_key"]
+    # the package metadata once, in _common_metadata; every part only what identifies it
+    common = json.loads(pq.read_schema(s.path / store.COMMON).metadata[b"dytem_fast"])
+    assert common["sweep"] == tiny.read_text() and common["units"]["point"] == "-"
+    assert read_metadata(s.path)["sweep"] == tiny.read_text()
+    for i, p in enumerate(parts):
+        schema = pq.read_schema(p)
+        meta = json.loads(schema.metadata[b"dytem_fast"])
+        assert set(schema.metadata) == {b"dytem_fast"}  # no pandas metadata either
+        assert meta["chunk"] == i and meta["run_key"] == common["run_key"] and meta["store_format"] == 3
+        assert "sweep" not in meta and "units" not in meta and "provenance" not in meta
+        assert len(json.dumps(meta)) < 4000  # its checksums (one per column); not ~16 kB
     # pandas and pyarrow read the folder as one table (the manifest is ignored: "_" prefix)
     by_pandas = pd.read_parquet(s.path).sort_values("point")
     same_rows(by_pandas, ref)
@@ -193,8 +201,10 @@ def test_resume_removes_temporaries_and_foreign_parts_in_a_dataset(tiny):
     assert out.is_dir()
     names = sorted(p.name for p in out.iterdir())
     plan = store.Plan(24, 4, chash)
-    # the parts, the manifest and the marker of a folder dytem_fast wrote (readers skip "_" files)
-    assert names == sorted([plan.part_name(i) for i in range(6)] + ["_manifest.json", "_dytem_fast"]), names
+    # the parts, the manifest, the common metadata and the marker of a folder dytem_fast
+    # wrote (readers skip "_" files)
+    assert names == sorted([plan.part_name(i) for i in range(6)]
+                           + ["_manifest.json", "_dytem_fast", "_common_metadata"]), names
     same_rows(read_results(out), reference(tiny))
 
 
@@ -353,3 +363,42 @@ def test_cli_confirmation_above_the_limit(tiny, monkeypatch):
     res = runner.invoke(app, ["sweep", str(tiny), "--yes"])
     assert res.exit_code == 0, res.output
     assert "24 points, about " in res.output and len(read_results(tiny.with_suffix(".parquet"))) == 24
+
+
+@pytest.mark.parametrize("cuts", [[1], [3, 4], [1, 1, 1, 9], [13]])
+def test_streamed_digest_equals_the_digest_of_the_merged_table(cuts):
+    """StreamDigest over parts of any sizes (masks not on byte boundaries, strings across
+    parts, nulls in one part only, dictionaries) gives table_digest of the whole."""
+    import pyarrow as pa
+
+    from dytem_fast.results import StreamDigest, table_digest
+
+    n = 14
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=n)
+    x[[2, 11]] = np.nan
+    df = pd.DataFrame({"point": np.arange(n), "x": x, "ok": rng.random(n) > 0.5,
+                       "system": pd.Categorical(["a", "b"] * 7, categories=["b", "a"]),
+                       "message": pd.array([f"m{i}" if i % 5 else None for i in range(n)], dtype="string")})
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    bounds = np.cumsum([0, *cuts, n - sum(cuts)])
+    parts = [table.slice(int(a), int(b - a)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    stream = StreamDigest(table.schema, n)
+    for p in parts:
+        stream.masks(p)
+    for p in parts:
+        stream.values(p)
+    assert stream.result() == table_digest(table)
+
+
+def test_cluster_chunking_follows_the_cluster_and_the_task_time():
+    cp = store.cluster_chunk_points
+    # 1e7 points of 2.3 ms on 100 x 32 threads: two tasks per thread (3.6 s each), not
+    # the 5 s of the target, which would leave a last wave of a third of the slots
+    assert cp(10 ** 7, 3200, 2.3e-3) == 1563
+    assert cp(10 ** 6, 16, 2.3e-3) == math.ceil(5.0 / 2.3e-3)  # a task of about 5 s
+    assert cp(10 ** 6, 16, 2.3e-3, threads_per_task=4) == math.ceil(4 * 5.0 / 2.3e-3)
+    assert cp(24, 2, 2e-3) == 6  # small sweeps: two tasks per slot
+    assert cp(2 * 10 ** 7, 3200, 1e-4, max_parts=1000) == 20_000  # the cap on parts
+    assert math.ceil(10 ** 7 / cp(10 ** 7, 10 ** 5, 2.3e-3)) <= store.MAX_PARTS
+    assert cp(5, 64, 1.0) == 1
