@@ -149,12 +149,23 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
             calls["n"] += 1
             if calls["first"] is None:
                 calls["first"] = time.perf_counter()
+                t = os.times()
+                calls["cpu_first"] = t.user + t.system
             if len(calls["bytes"]) < 3:
                 plain = [a for a in args if not isinstance(a, distributed.Future)]
                 calls["bytes"].append(len(cloudpickle.dumps((fn, plain))))
             return real_submit(self, fn, *args, **kwargs)
 
         distributed.Client.submit = submit
+        real_result = distributed.Future.result
+
+        def result(self, *a, **k):  # the client's CPU when it took the last task's result
+            out = real_result(self, *a, **k)
+            t = os.times()
+            calls["cpu_last"] = t.user + t.system
+            return out
+
+        distributed.Future.result = result
         sp = psutil.Process(sched.pid)
         idle0 = sum(sp.cpu_times()[:2])
         time.sleep(2.0)  # the scheduler's own CPU rate while idle (heartbeats), subtracted
@@ -175,6 +186,8 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
         client_cpu = c1.user - c0.user + c1.system - c0.system
         peak = _rss("VmHWM")
         setup = calls["first"] - t0
+        setup_cpu = calls["cpu_first"] - (c0.user + c0.system)
+        loop_cpu = calls["cpu_last"] - calls["cpu_first"]  # submitting, taking, writing parts
         tasks = calls["n"]
         size = _du(summary.path)
         import pyarrow.parquet as pq
@@ -186,7 +199,8 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
             sum(pq.ParquetFile(p).metadata.num_rows for p in summary.path.glob("part-*.parquet"))
         return {"variants": variants, "speeds": speeds, "points": variants * speeds,
                 "workers": workers, "tasks": tasks, "parts": summary.chunks,
-                "wall_s": wall, "setup_s": setup, "client_cpu_s": client_cpu,
+                "wall_s": wall, "setup_s": setup, "setup_cpu_s": setup_cpu, "loop_cpu_s": loop_cpu,
+                "client_cpu_s": client_cpu,
                 "scheduler_cpu_s": s_cpu, "task_bytes": max(calls["bytes"] or [0]),
                 "client_rss_before": rss0, "client_peak": peak, "bytes_on_disk": size,
                 "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta}
@@ -228,7 +242,7 @@ def projection(dry: dict, point_cpu_s: float, *, points=10 ** 7, variants=10 ** 
     and the scheduler's, as measured in the dry run."""
     cp = cluster_chunking(points, threads, point_cpu_s)
     tasks = math.ceil(points / cp)
-    client_per_task = max(0.0, dry["client_cpu_s"] - dry["setup_s"]) / dry["tasks"]
+    client_per_task = dry["loop_cpu_s"] / dry["tasks"]
     sched_per_task = dry["scheduler_cpu_s"] / dry["tasks"]
     setup = dry["setup_s"] * variants / dry["variants"]
     compute = points * point_cpu_s / threads
@@ -250,6 +264,10 @@ def real_child(variants: int, speeds: int, scheduler: str | None) -> dict:
     try:
         path = design_sweep(folder, variants, speeds)
         out = folder / "real.parquet"
+        import dytem_fast
+        from dytem_fast.presets import ozguven1991
+
+        dytem_fast.sweep(ozguven1991("C"), [8000.0], settle_cycles=1, record_cycles=1)  # JIT cache
         t0 = time.perf_counter()
         c0 = os.times()
         summary = store.run_sweep(path, out, scheduler=scheduler, threads=None if scheduler else 2,
@@ -280,20 +298,50 @@ def run_real(variants: int, speeds: int, scheduler: str | None) -> dict:
     return C.last_json_line(proc)
 
 
+# ------------------------------------------------------------------ the small-grid path
+def threads_overhead(variants: int, speeds: int, repeat: int = 3) -> dict:
+    """The store on local threads (``run_sweep``: grid, parts, merge, tally) against the
+    in-memory ``dytem_fast.sweep`` of the same grid, in this process, best of ``repeat``:
+    what the storage layer adds to a small sweep."""
+    import dytem_fast
+    from dytem_fast import store
+    from dytem_fast.config import load_sweep
+
+    folder = Path(tempfile.mkdtemp(prefix="dytem-scale-small-"))
+    try:
+        path = design_sweep(folder, variants, speeds, settle=20, record=4)
+        spec = load_sweep(path)
+        dytem_fast.sweep(spec.systems["C"], [8000.0], settle_cycles=1, record_cycles=1)  # JIT cache
+        t_mem, t_store = math.inf, math.inf
+        for k in range(repeat):
+            t0 = time.perf_counter()
+            dytem_fast.sweep(spec.systems, spec.rpm, vary=spec.vary, threads=2, **spec.settings)
+            t_mem = min(t_mem, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            store.run_sweep(spec, folder / f"r{k}.parquet", threads=2)
+            t_store = min(t_store, time.perf_counter() - t0)
+        return {"points": spec.n_points, "sweep_s": t_mem, "run_sweep_s": t_store,
+                "ratio": t_store / t_mem}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 # ------------------------------------------------------------------ the report
 def main(quick: bool = False, variants: int | None = None, speeds: int | None = None,
          workers: int | None = None, real: tuple | None = None) -> C.Report:
     rep = C.Report("scale", "Cluster scale: client, scheduler and files per task (issue 17)", quick)
+    run_real_part = not quick and (variants is None or real is not None)
     if variants is None:
         variants, speeds, workers = (100, 100, 2) if quick else (100_000, 100, 16)
     speeds = speeds or 100
     workers = workers or (2 if quick else 16)
     dry = run_dry(variants, speeds, workers)
     tasks = dry["tasks"]
-    client_ms = 1e3 * max(0.0, dry["client_cpu_s"] - dry["setup_s"]) / tasks
+    client_ms = 1e3 * dry["loop_cpu_s"] / tasks
+    closing = dry["client_cpu_s"] - dry["setup_cpu_s"] - dry["loop_cpu_s"]
     rows = [{"points": dry["points"], "variants": variants, "worker processes": workers,
              "tasks": tasks, "parts": dry["parts"], "setup s (to first task)": dry["setup_s"],
-             "client CPU ms / task": client_ms,
+             "client CPU ms / task": client_ms, "client merge + tally CPU s": closing,
              "scheduler tasks / CPU s": tasks / max(dry["scheduler_cpu_s"], 1e-9),
              "task kB": dry["task_bytes"] / 1e3,
              "client peak MB": dry["client_peak"] / 1e6, "wall s": dry["wall_s"],
@@ -302,8 +350,17 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
     if dry["rows"] != dry["points"]:
         raise RuntimeError(f"the dry run wrote {dry['rows']} rows, not {dry['points']}")
 
+    small = threads_overhead(10 if quick else 40, 20 if quick else 50, repeat=2 if quick else 3)
+    rep.table("The small-grid path: run_sweep on 2 threads (parts, merge, tally) against the "
+              "in-memory sweep() of the same grid (System C, 20 + 4 cycles, best of the repetitions)",
+              [{"points": small["points"], "sweep() s": small["sweep_s"],
+                "run_sweep s": small["run_sweep_s"], "ratio": small["ratio"]}])
+    rep.target("small grid: run_sweep / sweep()", small["ratio"], 1.25, higher=False, unit="x",
+               gross=3.0)
+    rep.data.update(small=small)
+
     point_cpu = ISSUE_POINT_CPU_S
-    if not quick:
+    if run_real_part:
         rv, rs = real or (1000, 100)
         runs = [run_real(rv, rs, None), run_real(rv, rs, "local:2")]
         same = runs[0]["digest"] == runs[1]["digest"]

@@ -23,7 +23,7 @@ import _common as C  # noqa: E402
 
 BENCHMARKS = ["bench_scipy", "bench_kernel", "bench_native", "bench_stiff", "bench_cost",
               "bench_scaling", "bench_startup", "bench_memory", "bench_paper", "bench_shooting",
-              "bench_orders"]
+              "bench_orders", "bench_scale"]
 
 
 def main(argv=None) -> int:
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="seconds, not minutes (CI)")
     ap.add_argument("--only", nargs="*", default=None,
                     help="benchmark names (scipy, kernel, native, stiff, cost, scaling, startup, memory, "
-                         "paper, shooting, orders)")
+                         "paper, shooting, orders, scale)")
     args = ap.parse_args(argv)
     names = BENCHMARKS
     if args.only:

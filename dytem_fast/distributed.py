@@ -185,7 +185,7 @@ class Backend:
         from .store import IncompleteSweep
 
         client = self.client
-        labels = label_columns(grid.labels)
+        labels = label_columns(grid.labels, grid.variant, grid.fmesh)
         # the mesh tables once per worker, content-addressed (hash=True: a resume or a
         # second sweep of the same tables reuses them); a worker that joins later fetches
         # them from a peer
@@ -207,7 +207,7 @@ class Backend:
             # above
             rows = plan.rows(i)
             payload = dataclasses.replace(grid.chunk(rows, labels=False), tables=None)
-            lab = {c: v[rows[0]:rows[-1] + 1] if isinstance(v, np.ndarray) else v for c, v in labels.items()}
+            lab = task_labels(labels, rows, np.unique(grid.variant[rows]))
             fut = client.submit(_chunk_task, payload, lab, tables_arg, threads, share, vers,
                                 categories, {**identity, "chunk": i}, (int(rows[0]), int(rows[-1]) + 1),
                                 key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
@@ -409,33 +409,55 @@ def versions() -> dict:
     return {"dytem_fast": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 
 
-def label_columns(labels) -> dict:
-    """The grid's row labels as numpy columns (text columns as category codes, with the
-    categories under ``"<name>:categories"``), made once per run so that a task's labels
-    are slices (views) of them, pickled as plain bytes."""
+def label_columns(labels, variant: np.ndarray, fmesh: np.ndarray) -> dict:
+    """The grid's row labels, made once per run, as {column: (kind, values, categories)}:
+    text columns as category codes; a column that is one value per system variant (the
+    case, the model, every varied parameter) as that value per variant (``"variant"``),
+    the mesh frequency, where it equals the kernel's ``fmesh``, as a reference to it
+    (``"fmesh"``), anything else per point (``"point"``). A task then carries its
+    variants' values and per point only what varies with the point (the speed)."""
     import pandas as pd
 
+    first = np.unique(variant, return_index=True)[1]  # the first row of every variant
     out = {}
     for col in labels.columns:
         v = labels[col]
+        cats = None
         if v.dtype.kind in "fiub":
-            out[col] = v.to_numpy()
+            arr = v.to_numpy()
         else:
             cat = pd.Categorical(v)
-            out[col] = np.asarray(cat.codes)
-            out[f"{col}:categories"] = list(cat.categories)
+            arr, cats = np.asarray(cat.codes), list(cat.categories)
+        if arr.dtype == fmesh.dtype and arr.tobytes() == fmesh.tobytes():
+            out[col] = ("fmesh", None, cats)
+        elif arr[first][variant].tobytes() == arr.tobytes():  # bit for bit, NaN included
+            out[col] = ("variant", arr[first], cats)
+        else:
+            out[col] = ("point", arr, cats)
     return out
 
 
-def _labels_frame(cols: dict):
-    """The inverse of :func:`label_columns` for a task's rows."""
+def task_labels(cols: dict, rows: np.ndarray, used: np.ndarray) -> dict:
+    """The labels of a task's ``rows`` (whose variants are ``used``, sorted) from
+    :func:`label_columns`: per-variant values of its variants, per-point slices."""
+    out = {}
+    for col, (kind, arr, cats) in cols.items():
+        if kind == "variant":
+            arr = arr[used]
+        elif kind == "point":
+            arr = arr[rows[0]:rows[-1] + 1]
+        out[col] = (kind, arr, cats)
+    return out
+
+
+def _labels_frame(cols: dict, variant: np.ndarray, fmesh: np.ndarray):
+    """The inverse of :func:`task_labels` on the worker (``variant``: the chunk's local
+    variant index of every point, ``fmesh`` its mesh frequencies)."""
     import pandas as pd
 
     data = {}
-    for col, v in cols.items():
-        if col.endswith(":categories"):
-            continue
-        cats = cols.get(f"{col}:categories")
+    for col, (kind, arr, cats) in cols.items():
+        v = fmesh if kind == "fmesh" else arr[variant] if kind == "variant" else arr
         data[col] = v if cats is None else pd.Categorical.from_codes(v, categories=cats)
     return pd.DataFrame(data)
 
@@ -452,7 +474,8 @@ def _chunk_task(payload, labels, tables, threads, host_share, client_versions, c
         raise RuntimeError(f"this worker runs {mine}, the client {client_versions}: install the "
                            "same versions on every worker host (results must be identical)")
 
-    grid = dataclasses.replace(payload, tables=tuple(tables), labels=_labels_frame(labels))
+    grid = dataclasses.replace(payload, tables=tuple(tables),
+                               labels=_labels_frame(labels, payload.variant, payload.fmesh))
     n = task_threads(threads, host_share)
     red, status = sweeper.run_grid(grid, threads=n)
     rows = np.arange(span[0], span[1], dtype=np.int64)

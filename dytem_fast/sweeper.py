@@ -225,15 +225,17 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
     nr = rpm_arr.size
     from .iso6336 import iso_view
 
-    label_parts, fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega, viso = ([] for _ in range(9))
+    fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega, viso = ([] for _ in range(8))
+    vsystem, vsi = [], []  # per variant: the case name and the varied values (SI)
     tables: list = []
     table_index: dict[int, int] = {}
     for name in names:
         base = systems[name]
         run_set = Settings(**{**settings.__dict__, "model": models[name], "method": methods[name]})
+        rebuilt: dict = {}  # this case's systems by their mesh-rebuilding values: each mesh once
         for combo in combos:
             changes = {n: v for (names_, _), vals in zip(groups, combo) for n, v in zip(names_, vals)}
-            sys_ = base.replace(**changes) if changes else base
+            sys_ = _variant(base, changes, rebuilt)
             si_values = {k: to_si(v, field_unit(k), f"vary.{k}") for k, v in changes.items()}
             mesh = sys_.mesh
             if id(mesh) not in table_index:
@@ -252,15 +254,57 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
             viso.append(iso_view(sys_))
             f = sys_.teeth_pinion * rpm_arr / 60.0  # GearSystem.mesh_frequency, vectorised
             fmesh.append(f)
-            label_parts.append(pd.DataFrame({"system": name, "model": models[name],
-                                             "method": methods[name], **si_values,
-                                             "rpm": rpm_arr, "mesh_frequency": f}))
-    labels = label_parts[0] if len(label_parts) == 1 else pd.concat(label_parts, ignore_index=True)
+            vsystem.append(name)
+            vsi.append(si_values)
     nv = len(vparams)
+    labels = _labels(vsystem, vsi, models, methods, rpm_arr, fmesh)
     return Grid(labels, np.repeat(np.arange(nv, dtype=np.int64), nr), np.concatenate(fmesh),
                 np.array(vparams), np.array(vy0s), np.array(vtable, dtype=np.int64),
                 np.array(vw0), np.array(vstatic, dtype=float), np.array(vomega),
                 _concat_tables(tables), settings, tuple(viso))
+
+
+#: varied keys that rebuild the mesh table (GearSystem.replace): the variants of a case
+#: that agree on these share one mesh, built once
+MESH_KEYS = ("drive_torque", "load_torque", "base_radius_pinion", "mesh_stiffness", "tip_relief",
+             "tip_relief_pinion", "tip_relief_gear")
+
+
+def _variant(base: GearSystem, changes: dict, rebuilt: dict) -> GearSystem:
+    """``base.replace(**changes)``, with the mesh-rebuilding changes (MESH_KEYS) applied
+    first and memoised in ``rebuilt``: a mesh rebuild (7 ms at a new drive torque) is
+    made once per distinct set of those values, not once per variant. The same fields
+    and the same mesh table as one ``replace`` call: the other keys leave the mesh as it
+    is (GearSystem.replace rebuilds it only for these)."""
+    if not changes:
+        return base
+    first = {k: v for k, v in changes.items() if k in MESH_KEYS}
+    rest = {k: v for k, v in changes.items() if k not in MESH_KEYS}
+    if not first:
+        return base.replace(**rest)
+    key = tuple(sorted((k, repr(v)) for k, v in first.items()))
+    mid = rebuilt.get(key)
+    if mid is None:
+        mid = rebuilt[key] = base.replace(**first)
+    return mid.replace(**rest) if rest else mid
+
+
+def _labels(vsystem: list, vsi: list, models: dict, methods: dict, rpm: np.ndarray,
+            fmesh: list) -> pd.DataFrame:
+    """The row labels of the grid, built column by column once (one small DataFrame per
+    variant cost 4 ms of pandas construction each): system, model, method, the varied
+    values (SI), rpm, mesh frequency; the same columns and dtypes as a concat of the
+    per-variant frames."""
+    nr = rpm.size
+    systems = np.repeat(np.array(vsystem, dtype=object), nr)
+    cols: dict = {"system": pd.array(systems, dtype="str"),
+                  "model": pd.array(np.array([models[n] for n in systems[::nr]], dtype=object).repeat(nr), dtype="str"),
+                  "method": pd.array(np.array([methods[n] for n in systems[::nr]], dtype=object).repeat(nr), dtype="str")}
+    for key in (vsi[0] if vsi else {}):
+        cols[key] = np.repeat(np.array([v[key] for v in vsi]), nr)
+    cols["rpm"] = np.tile(rpm, len(vsystem))
+    cols["mesh_frequency"] = np.concatenate(fmesh) if fmesh else np.zeros(0)
+    return pd.DataFrame(cols)
 
 
 def _concat_tables(tables):
