@@ -6,6 +6,10 @@ metadata key ``dytem_fast`` holds JSON::
     {"version": "0.1.0", "units": {column: unit}, "sweep": "<sweep file text>",
      "settings": {...}, "created": "2026-12-12T23:59:00Z"}
 
+In a dataset folder written by ``dytem sweep`` (store format 3) that JSON and pandas'
+column types are in its ``_common_metadata`` file, once, and each part carries only its
+identity and data checksums (:mod:`dytem_fast.store`).
+
 pandas, polars, DuckDB and pyarrow read the columns directly; :func:`read_results`
 also restores ``DataFrame.attrs["units"]``, ``["sweep"]`` and ``["settings"]``.
 Writes go to a temporary file in the same folder and are moved into place with
