@@ -1,19 +1,23 @@
 """The Dask backend of :func:`dytem_fast.store.run_sweep`: chunks of grid points as tasks.
 
-What travels: each task gets the compact grid of its chunk (:meth:`Grid.subset`: the
-kernel's inputs once per system variant, and per point only its variant index and mesh
-frequency, 16 B) and the concatenated mesh tables (embedded when small, else scattered
-once to every worker). The worker wraps them in a :class:`~dytem_fast.sweeper.Grid` and calls
-``sweeper.run_grid`` with N threads over the GIL-free kernel; it returns only the raw
-reductions and status codes (0.3 kB a point). The client turns them into rows and writes
-the chunk's Parquet part (workers need neither the sweep file, nor its system files, nor
-the output folder: no shared file system). Shipping the arrays rather than the sweep
-text means the workers compute from exactly the bytes a local run uses (results equal
-bit for bit on the same CPU type), without rebuilding a grid per task (40 us a point) and
-without reading files that may not exist on a worker host.
+What travels: each task gets only the system variants its chunk uses
+(:meth:`Grid.chunk`: their kernel inputs and ISO views, renumbered; per point its
+variant index and mesh frequency, 16 B) and its rows' labels (slices of numpy columns);
+the concatenated mesh tables go once to every worker (``Client.scatter`` with
+``broadcast`` and ``hash``: content-addressed). So a task's bytes follow its chunk, not
+the grid: a chunk of 2000 points of a 10^5-variant grid is about 150 kB (669 kB for 200
+points of 1000 variants before issue 17, when every task carried every variant). The
+worker wraps them in a :class:`~dytem_fast.sweeper.Grid`, calls ``sweeper.run_grid`` with
+N threads over the GIL-free kernel, builds the chunk's rows and returns the part's
+Parquet bytes (:func:`~dytem_fast.store.encode_part`); the client only writes them
+(workers need neither the sweep file, nor its system files, nor the output folder: no
+shared file system). Shipping the arrays rather than the sweep text means the workers
+compute from exactly the bytes a local run uses (results equal bit for bit on the same
+CPU type) without reading files that may not exist on a worker host.
 
-Submission is a sliding window (twice the cluster's Dask threads, costliest chunks
-first), so the client and the scheduler hold only the chunks in flight. A worker lost
+Submission is a sliding window (twice the cluster's Dask threads, counted by
+``Client.nthreads`` at most every SLOTS_REFRESH_S, costliest chunks first), so the
+client and the scheduler hold only the chunks in flight. A worker lost
 mid-task is handled by Dask (its tasks go to other workers, ``allowed-failures`` times);
 a chunk that still fails is reported at the end, the other chunks are written, and
 ``--resume`` retries it. A task refuses to run on a worker whose dytem_fast, numba or
@@ -25,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
+import math
 import os
 import re
 import signal
@@ -32,10 +37,13 @@ import threading
 import time
 from urllib.parse import urlparse
 
+import numpy as np
+
 from .errors import ValidationError
 
-#: mesh tables above this size are scattered once instead of embedded in every task
-SCATTER_TABLES_BYTES = 8 << 20
+#: how long the client trusts its count of the cluster's Dask threads, s: the submission
+#: window follows workers that join or leave without asking the scheduler per task
+SLOTS_REFRESH_S = 5.0
 #: how often the client looks for finished chunks (and for a Ctrl-C), s
 POLL_S = 0.02
 
@@ -107,22 +115,31 @@ class Backend:
         self.client = client
         self.cluster = cluster
         self.name = label
+        self._nthreads: dict = {}
+        self._asked = -math.inf
 
     # ---- the cluster
-    def workers(self) -> dict:
-        info = self.client.scheduler_info(n_workers=-1)
-        return info.get("workers", {})
+    def nthreads(self, max_age: float = SLOTS_REFRESH_S) -> dict:
+        """Dask threads per worker address, asked of the scheduler at most every
+        ``max_age`` seconds (``Client.nthreads``: a reply of a few bytes per worker,
+        where ``scheduler_info`` sends every worker's full record)."""
+        now = time.monotonic()
+        if now - self._asked >= max_age or not self._nthreads:
+            self._nthreads = {a: int(n) for a, n in self.client.nthreads().items()}
+            self._asked = now
+        return self._nthreads
 
     def host_share(self) -> dict[str, int]:
         """Dask threads per host (tasks that can run at once on it)."""
         share: dict[str, int] = {}
-        for addr, w in self.workers().items():
+        for addr, n in self.nthreads().items():
             h = _host(addr)
-            share[h] = share.get(h, 0) + int(w.get("nthreads", 1))
+            share[h] = share.get(h, 0) + n
         return share
 
     def slots(self) -> int:
-        return max(1, sum(int(w.get("nthreads", 1)) for w in self.workers().values()))
+        """The cluster's Dask threads (cached for SLOTS_REFRESH_S)."""
+        return max(1, sum(self.nthreads().values()))
 
     def cores(self) -> int:
         """Cores of the cluster: per host, the largest affinity a worker reports."""
@@ -156,21 +173,23 @@ class Backend:
                 parent.setLevel(level)
 
     # ---- the run
-    def run(self, grid, plan, todo: list[int], *, threads: int | None, on_done) -> None:
-        """Run the chunks ``todo``; ``on_done(i, red, status)`` is called in this thread as
-        each finishes. Raises :class:`~dytem_fast.store.IncompleteSweep` naming the chunks
+    def run(self, grid, plan, todo: list[int], *, threads: int | None, on_part,
+            categories: dict, identity: dict) -> None:
+        """Run the chunks ``todo``; each task returns its part's Parquet bytes
+        (:func:`~dytem_fast.store.encode_part` with ``identity``, the label columns typed
+        with ``categories``), and ``on_part(i, data)`` is called in this thread as each
+        finishes. Raises :class:`~dytem_fast.store.IncompleteSweep` naming the chunks
         that failed, after all the others are done."""
         from distributed import as_completed
 
         from .store import IncompleteSweep
 
         client = self.client
-        tables = grid.tables
-        nbytes = sum(getattr(a, "nbytes", 0) for a in tables)
-        if nbytes > SCATTER_TABLES_BYTES:
-            tables_arg = client.scatter(list(tables), broadcast=True, hash=True)
-        else:
-            tables_arg = list(tables)
+        labels = label_columns(grid.labels, grid.variant, grid.fmesh)
+        # the mesh tables once per worker, content-addressed (hash=True: a resume or a
+        # second sweep of the same tables reuses them); a worker that joins later fetches
+        # them from a peer
+        tables_arg = client.scatter(list(grid.tables), broadcast=True, hash=True)
         share = self.host_share()
         vers = versions()
         cost = grid.cost()
@@ -184,9 +203,13 @@ class Backend:
             i = next(pending, None)
             if i is None:
                 return False
-            # run_grid needs neither the labels nor the tables (sent once, above)
-            payload = dataclasses.replace(grid.subset(plan.rows(i), labels=False), tables=None)
-            fut = client.submit(_chunk_task, payload, tables_arg, threads, share, vers,
+            # only the variants of the chunk and its rows' labels; the tables were sent once,
+            # above
+            rows = plan.rows(i)
+            payload = dataclasses.replace(grid.chunk(rows, labels=False), tables=None)
+            lab = task_labels(labels, rows, np.unique(grid.variant[rows]))
+            fut = client.submit(_chunk_task, payload, lab, tables_arg, threads, share, vers,
+                                categories, {**identity, "chunk": i}, (int(rows[0]), int(rows[-1]) + 1),
                                 key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
             futures[fut.key] = (i, fut)
             ac.add(fut)
@@ -200,11 +223,11 @@ class Backend:
         def take(fut) -> None:
             i, _ = futures.pop(fut.key)
             try:
-                red, status = fut.result()
+                data = fut.result()
             except Exception as exc:  # KilledWorker, or an error inside the task
                 failures.append((i, exc))
             else:
-                on_done(i, red, status)
+                on_part(i, data)
             fut.release()
 
         with _deferred_sigint() as interrupted:
@@ -386,15 +409,74 @@ def versions() -> dict:
     return {"dytem_fast": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 
 
-def _chunk_task(payload, tables, threads, host_share, client_versions):
-    """One chunk on a worker: the same kernel and run_grid as a local run."""
-    from .sweeper import run_grid
+def label_columns(labels, variant: np.ndarray, fmesh: np.ndarray) -> dict:
+    """The grid's row labels, made once per run, as {column: (kind, values, categories)}:
+    text columns as category codes; a column that is one value per system variant (the
+    case, the model, every varied parameter) as that value per variant (``"variant"``),
+    the mesh frequency, where it equals the kernel's ``fmesh``, as a reference to it
+    (``"fmesh"``), anything else per point (``"point"``). A task then carries its
+    variants' values and per point only what varies with the point (the speed)."""
+    import pandas as pd
+
+    first = np.unique(variant, return_index=True)[1]  # the first row of every variant
+    out = {}
+    for col in labels.columns:
+        v = labels[col]
+        cats = None
+        if v.dtype.kind in "fiub":
+            arr = v.to_numpy()
+        else:
+            cat = pd.Categorical(v)
+            arr, cats = np.asarray(cat.codes), list(cat.categories)
+        if arr.dtype == fmesh.dtype and arr.tobytes() == fmesh.tobytes():
+            out[col] = ("fmesh", None, cats)
+        elif arr[first][variant].tobytes() == arr.tobytes():  # bit for bit, NaN included
+            out[col] = ("variant", arr[first], cats)
+        else:
+            out[col] = ("point", arr, cats)
+    return out
+
+
+def task_labels(cols: dict, rows: np.ndarray, used: np.ndarray) -> dict:
+    """The labels of a task's ``rows`` (whose variants are ``used``, sorted) from
+    :func:`label_columns`: per-variant values of its variants, per-point slices."""
+    out = {}
+    for col, (kind, arr, cats) in cols.items():
+        if kind == "variant":
+            arr = arr[used]
+        elif kind == "point":
+            arr = arr[rows[0]:rows[-1] + 1]
+        out[col] = (kind, arr, cats)
+    return out
+
+
+def _labels_frame(cols: dict, variant: np.ndarray, fmesh: np.ndarray):
+    """The inverse of :func:`task_labels` on the worker (``variant``: the chunk's local
+    variant index of every point, ``fmesh`` its mesh frequencies)."""
+    import pandas as pd
+
+    data = {}
+    for col, (kind, arr, cats) in cols.items():
+        v = fmesh if kind == "fmesh" else arr[variant] if kind == "variant" else arr
+        data[col] = v if cats is None else pd.Categorical.from_codes(v, categories=cats)
+    return pd.DataFrame(data)
+
+
+def _chunk_task(payload, labels, tables, threads, host_share, client_versions, categories,
+                identity, span):
+    """One chunk on a worker: the same kernel, run_grid and part encoding as a local run;
+    returns the part's Parquet bytes."""
+    from . import sweeper
+    from .store import encode_part, part_frame
 
     mine = versions()
     if mine != client_versions:
         raise RuntimeError(f"this worker runs {mine}, the client {client_versions}: install the "
                            "same versions on every worker host (results must be identical)")
 
-    grid = dataclasses.replace(payload, tables=tuple(tables))
+    grid = dataclasses.replace(payload, tables=tuple(tables),
+                               labels=_labels_frame(labels, payload.variant, payload.fmesh))
     n = task_threads(threads, host_share)
-    return run_grid(grid, threads=n)
+    red, status = sweeper.run_grid(grid, threads=n)
+    rows = np.arange(span[0], span[1], dtype=np.int64)
+    return encode_part(part_frame(grid, rows, red, status, categories), identity)

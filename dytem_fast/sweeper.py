@@ -116,6 +116,24 @@ class Grid:
         return dataclasses.replace(self, labels=labels, variant=self.variant[rows],
                                    fmesh=self.fmesh[rows])
 
+    def chunk(self, rows, labels: bool = True) -> "Grid":
+        """The grid of ``rows`` with only the variants those rows use (renumbered in
+        order), for a task's payload: its size follows the chunk, not the grid (a chunk
+        of 1000 points of a 1e5-variant grid carries about 10 variants, not 1e5). The
+        mesh tables and their numbering are kept whole (they travel once per worker),
+        and the kernel reads every point's inputs by its variant index, so it sees the
+        same bytes as in the whole grid (results equal bit for bit). ``labels`` False
+        leaves the row labels out."""
+        rows = np.asarray(rows, dtype=np.int64)
+        used, local = np.unique(self.variant[rows], return_inverse=True)
+        keep = labels and self.labels is not None
+        labels = self.labels.iloc[rows].reset_index(drop=True) if keep else None
+        return dataclasses.replace(
+            self, labels=labels, variant=local.astype(np.int64).reshape(-1), fmesh=self.fmesh[rows],
+            vparams=self.vparams[used], vy0s=self.vy0s[used], vtable_id=self.vtable_id[used],
+            vw0=self.vw0[used], vstatic=self.vstatic[used], vomega=self.vomega[used],
+            viso=tuple(self.viso[v] for v in used) if len(self.viso) else ())
+
     def cost(self) -> np.ndarray:
         """Relative cost estimate per point, for scheduling only: the simulated time span
         (1/f_mesh per cycle) times omega_max^0.7 (an explicit solver's steps grow with
@@ -207,15 +225,17 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
     nr = rpm_arr.size
     from .iso6336 import iso_view
 
-    label_parts, fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega, viso = ([] for _ in range(9))
+    fmesh, vparams, vy0s, vtable, vw0, vstatic, vomega, viso = ([] for _ in range(8))
+    vsystem, vsi = [], []  # per variant: the case name and the varied values (SI)
     tables: list = []
     table_index: dict[int, int] = {}
     for name in names:
         base = systems[name]
         run_set = Settings(**{**settings.__dict__, "model": models[name], "method": methods[name]})
+        rebuilt: dict = {}  # this case's systems by their mesh-rebuilding values: each mesh once
         for combo in combos:
             changes = {n: v for (names_, _), vals in zip(groups, combo) for n, v in zip(names_, vals)}
-            sys_ = base.replace(**changes) if changes else base
+            sys_ = _variant(base, changes, rebuilt)
             si_values = {k: to_si(v, field_unit(k), f"vary.{k}") for k, v in changes.items()}
             mesh = sys_.mesh
             if id(mesh) not in table_index:
@@ -235,11 +255,10 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
             viso.append(iso_view(sys_))
             f = sys_.teeth_pinion * rpm_arr / 60.0  # GearSystem.mesh_frequency, vectorised
             fmesh.append(f)
-            label_parts.append(pd.DataFrame({"system": name, "model": models[name],
-                                             "method": methods[name], **si_values,
-                                             "rpm": rpm_arr, "mesh_frequency": f}))
-    labels = label_parts[0] if len(label_parts) == 1 else pd.concat(label_parts, ignore_index=True)
+            vsystem.append(name)
+            vsi.append(si_values)
     nv = len(vparams)
+    labels = _labels(vsystem, vsi, models, methods, rpm_arr, fmesh)
     return Grid(labels, np.repeat(np.arange(nv, dtype=np.int64), nr), np.concatenate(fmesh),
                 np.array(vparams), np.array(vy0s), np.array(vtable, dtype=np.int64),
                 np.array(vw0), np.array(vstatic, dtype=float), np.array(vomega),
@@ -261,6 +280,49 @@ def check_poincare_window(period: float, settings: Settings) -> None:
         raise ValidationError("poincare", settings.poincare, f"x the excitation period ({n} mesh "
                               f"cycles: the mesh table's period) must be <= record_cycles "
                               f"({settings.record_cycles})")
+
+
+#: varied keys that rebuild the mesh table (GearSystem.replace): the variants of a case
+#: that agree on these share one mesh, built once
+MESH_KEYS = ("drive_torque", "load_torque", "base_radius_pinion", "mesh_stiffness", "tip_relief",
+             "tip_relief_pinion", "tip_relief_gear")
+
+
+def _variant(base: GearSystem, changes: dict, rebuilt: dict) -> GearSystem:
+    """``base.replace(**changes)``, with the mesh-rebuilding changes (MESH_KEYS) applied
+    first and memoised in ``rebuilt``: a mesh rebuild (7 ms at a new drive torque) is
+    made once per distinct set of those values, not once per variant. The same fields
+    and the same mesh table as one ``replace`` call: the other keys leave the mesh as it
+    is (GearSystem.replace rebuilds it only for these)."""
+    if not changes:
+        return base
+    first = {k: v for k, v in changes.items() if k in MESH_KEYS}
+    rest = {k: v for k, v in changes.items() if k not in MESH_KEYS}
+    if not first:
+        return base.replace(**rest)
+    key = tuple(sorted((k, repr(v)) for k, v in first.items()))
+    mid = rebuilt.get(key)
+    if mid is None:
+        mid = rebuilt[key] = base.replace(**first)
+    return mid.replace(**rest) if rest else mid
+
+
+def _labels(vsystem: list, vsi: list, models: dict, methods: dict, rpm: np.ndarray,
+            fmesh: list) -> pd.DataFrame:
+    """The row labels of the grid, built column by column once (one small DataFrame per
+    variant cost 4 ms of pandas construction each): system, model, method, the varied
+    values (SI), rpm, mesh frequency; the same columns and dtypes as a concat of the
+    per-variant frames."""
+    nr = rpm.size
+    systems = np.repeat(np.array(vsystem, dtype=object), nr)
+    cols: dict = {"system": pd.array(systems, dtype="str"),
+                  "model": pd.array(np.array([models[n] for n in systems[::nr]], dtype=object).repeat(nr), dtype="str"),
+                  "method": pd.array(np.array([methods[n] for n in systems[::nr]], dtype=object).repeat(nr), dtype="str")}
+    for key in (vsi[0] if vsi else {}):
+        cols[key] = np.repeat(np.array([v[key] for v in vsi]), nr)
+    cols["rpm"] = np.tile(rpm, len(vsystem))
+    cols["mesh_frequency"] = np.concatenate(fmesh) if fmesh else np.zeros(0)
+    return pd.DataFrame(cols)
 
 
 def _concat_tables(tables):
