@@ -136,7 +136,9 @@ def _column_header(name: str, typ, rows: int) -> bytes:
     import pyarrow as pa
 
     typ = typ.value_type if pa.types.is_dictionary(typ) else typ
-    return f"{name}\0{str(typ).replace('large_', '')}\0{rows}\0".encode()
+    # as table_digest: a list's item field name ("item", "element") does not count
+    tname = f"list<{typ.value_type}>" if _is_list(typ) else str(typ)
+    return f"{name}\0{tname.replace('large_', '')}\0{rows}\0".encode()
 
 
 def _plain(col):
@@ -156,9 +158,17 @@ def _value_bytes(arr) -> bytes:
     typ = arr.type
     if pa.types.is_string(typ) or pa.types.is_large_string(typ):
         return "\0".join(pc.fill_null(arr, "").to_pylist()).encode("utf-8", "surrogatepass")
+    if _is_list(typ):  # the items (their lengths and null mask are hashed before: StreamDigest)
+        return _value_bytes(arr.flatten())
     fill = pa.scalar(False if pa.types.is_boolean(typ) else 0, typ)
     filled = pc.fill_null(arr, fill) if arr.null_count else arr
     return np.ascontiguousarray(filled.to_numpy(zero_copy_only=False)).tobytes()
+
+
+def _is_list(typ) -> bool:
+    import pyarrow as pa
+
+    return pa.types.is_list(typ) or pa.types.is_large_list(typ)
 
 
 class StreamDigest:
@@ -177,6 +187,7 @@ class StreamDigest:
         self._nulls = {name: False for name in schema.names}
         self._hashers = None
         self._first = {name: True for name in schema.names}
+        self._lists: dict[str, list] = {}  # list columns: (lengths, item mask) per table
 
     def masks(self, table) -> None:
         for name in table.column_names:
@@ -186,6 +197,12 @@ class StreamDigest:
                 self._masks[name].append(np.asarray(_plain(col).is_null()))
             else:
                 self._masks[name].append(len(col))
+            if _is_list(col.type):  # table_digest hashes all lengths, then the items' mask
+                arr = _plain(col)
+                items = arr.flatten()
+                self._lists.setdefault(name, []).append(
+                    (np.diff(np.asarray(arr.offsets, dtype=np.int64)),
+                     np.asarray(items.is_null()) if items.null_count else len(items)))
 
     def _start(self) -> None:
         self._hashers = {}
@@ -198,6 +215,12 @@ class StreamDigest:
             else:
                 mask = np.zeros(self.rows, bool)
             h.update(np.packbits(mask).tobytes())
+            if _is_list(field.type):
+                parts = self._lists.pop(field.name, [])
+                h.update(np.concatenate([n for n, _ in parts] or [np.zeros(0, np.int64)]).tobytes())
+                vmask = np.concatenate([m if isinstance(m, np.ndarray) else np.zeros(m, bool)
+                                        for _, m in parts] or [np.zeros(0, bool)])
+                h.update(np.packbits(vmask).tobytes())
             self._hashers[field.name] = h
 
     def values(self, table) -> None:

@@ -399,12 +399,19 @@ def common_table(grid, categories: dict, meta: dict):
 
     from .kernel.pack import Settings  # noqa: F401  (the grid's settings type)
     from .results import _metadata, with_metadata
+    from .sweeper import LIST_COLUMNS
 
     none = np.zeros(0, dtype=np.int64)
     df = chunk_frame(grid, none, np.zeros((0, grid.settings.reduction_size)), none, categories)
     plain = df.copy(deep=False)
     plain.attrs = {}
     table = pa.Table.from_pandas(plain, preserve_index=False)
+    # list columns (the Poincare samples, issue 12) of no rows are typed null by pyarrow;
+    # the parts' type is list<double>
+    for i, field in enumerate(table.schema):
+        if field.name in LIST_COLUMNS and pa.types.is_null(field.type):
+            table = table.set_column(i, pa.field(field.name, pa.list_(pa.float64())),
+                                     pa.array([], pa.list_(pa.float64())))
     return with_metadata(table, _metadata(df, meta.pop("sweep"), meta.pop("settings"), meta))
 
 

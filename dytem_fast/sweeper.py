@@ -431,6 +431,8 @@ def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFra
 #: Units of the response columns (issue 12; only with ``poincare`` > 0)
 RESPONSE_UNITS = {"response": "-", "response_frequency": "-", "poincare_dte": "m",
                   "poincare_force": "N"}
+#: the response columns that hold lists (Poincare samples, float64 each)
+LIST_COLUMNS = ("poincare_dte", "poincare_force")
 
 
 def response_columns(red: np.ndarray, settings: Settings, status: np.ndarray,

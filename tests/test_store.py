@@ -368,7 +368,8 @@ def test_cli_confirmation_above_the_limit(tiny, monkeypatch):
 @pytest.mark.parametrize("cuts", [[1], [3, 4], [1, 1, 1, 9], [13]])
 def test_streamed_digest_equals_the_digest_of_the_merged_table(cuts):
     """StreamDigest over parts of any sizes (masks not on byte boundaries, strings across
-    parts, nulls in one part only, dictionaries) gives table_digest of the whole."""
+    parts, nulls in one part only, dictionaries, list columns) gives table_digest of the
+    whole."""
     import pyarrow as pa
 
     from dytem_fast.results import StreamDigest, table_digest
@@ -381,6 +382,10 @@ def test_streamed_digest_equals_the_digest_of_the_merged_table(cuts):
                        "system": pd.Categorical(["a", "b"] * 7, categories=["b", "a"]),
                        "message": pd.array([f"m{i}" if i % 5 else None for i in range(n)], dtype="string")})
     table = pa.Table.from_pandas(df, preserve_index=False)
+    # a list column as the Poincare samples (issue 12): lengths, a null row, a null item
+    samples = [list(rng.normal(size=i % 4)) if i != 6 else None for i in range(n)]
+    samples[10][1] = None
+    table = table.append_column("poincare_dte", pa.array(samples, pa.list_(pa.float64())))
     bounds = np.cumsum([0, *cuts, n - sum(cuts)])
     parts = [table.slice(int(a), int(b - a)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
     stream = StreamDigest(table.schema, n)
