@@ -182,6 +182,15 @@ def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
     to W = (W0 + k (delta_r - x_s) + c delta_r') / (1 + k q): the mesh spring in series
     with the bearings. The division by 1 + k q > 0 keeps the sign of both branches, so
     the switch, the event functions and the free-flight enclosure are unchanged."""
+    k, x, c = mesh_coeffs(t, p, km, xs, period, interp, phi_lo, phi_hi)
+    return force_of(k, x, c, y, p)
+
+
+@njit(**JIT)
+def mesh_coeffs(t, p, km, xs, period, interp, phi_lo, phi_hi):
+    """(k, x_s, c_m) at time t: the mesh table read at phi = f t, clamped to the current
+    breakpoint segment [phi_lo, phi_hi]; the part of the mesh force that depends on
+    time alone (:func:`mesh_force`)."""
     phi = p[P_FMESH] * t
     if phi < phi_lo:
         phi = phi_lo
@@ -195,6 +204,13 @@ def mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi):
         c = p[P_CM_CONST]
     else:
         c = p[P_CM_COEF] * math.sqrt(k)
+    return k, x, c
+
+
+@njit(**JIT)
+def force_of(k, x, c, y, p):
+    """(W_drive, W_back, k, x_s) from the mesh coefficients and the state
+    (:func:`mesh_force`)."""
     delta = p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
     ddelta = p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
     wd = p[P_W0] + k * (delta - x) + c * ddelta
@@ -228,6 +244,13 @@ def branch(reg, wd, wb):
 
 @njit(inline="always", **JIT)
 def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
+    """(w, dy0 .. dy11) at (t, y): :func:`rates_of` with the mesh coefficients at t."""
+    k, x, c = mesh_coeffs(t, p, km, xs, period, interp, phi_lo, phi_hi)
+    return rates_of(k, x, c, y, p, lock)
+
+
+@njit(inline="always", **JIT)
+def rates_of(k, x, c, y, p, lock):
     """(w, dy0 .. dy11): the mesh force and f(t, y) for MODEL.md eq. 1-6 (DYTEM) or
     section 10 (DYTE), as values; with quasi-static bearings (MODEL_QSB) eq. 1-4, the
     bearing states held at zero (their deflection is in :func:`mesh_force`).
@@ -236,7 +259,7 @@ def rates(t, y, p, km, xs, period, interp, phi_lo, phi_hi, lock):
     The two models differ only by value selects, not by a branch with array stores: a
     branch that stores made Numba keep reference-count operations on the output array
     and kept this function from inlining into the stepper (issue 14 measured 16-19 %)."""
-    wd, wb, _, _ = mesh_force(t, y, p, km, xs, period, interp, phi_lo, phi_hi)
+    wd, wb, _, _ = force_of(k, x, c, y, p)
     reg = regime_of(wd, wb) if lock == 0 else lock
     w = branch(reg, wd, wb)
     dyte = p[P_MODEL] == MODEL_DYTE
@@ -269,6 +292,14 @@ def rhs(t, y, dy, p, km, xs, period, interp, phi_lo, phi_hi, lock):
 
 
 @njit(inline="always", **JIT)
+def stage_of(k, x, c, y, K, s, p, lock):
+    """K[s] = f(t, y) from the mesh coefficients at t (:func:`rates_of`), by index."""
+    (w, K[s, 0], K[s, 1], K[s, 2], K[s, 3], K[s, 4], K[s, 5], K[s, 6], K[s, 7], K[s, 8],
+     K[s, 9], K[s, 10], K[s, 11]) = rates_of(k, x, c, y, p, lock)
+    return w
+
+
+@njit(inline="always", **JIT)
 def rhs_stage(t, y, K, s, p, km, xs, period, interp, phi_lo, phi_hi, lock):
     """K[s] = f(t, y) (:func:`rates`), by index: a row view K[s] passed to :func:`rhs`
     costs an atomic reference-count increment and decrement per call."""
@@ -278,33 +309,42 @@ def rhs_stage(t, y, K, s, p, km, xs, period, interp, phi_lo, phi_hi, lock):
 
 
 # =========================================================== one Dormand-Prince step
-@njit(**JIT)
+# inlined at Numba IR level into the driver (one call site there): measured 5-9 % faster
+# whole runs than a call, bit-identical (issue 14, what-if timing against bench_native)
+@njit(inline="always", **JIT)
 def dp_step(t, y, h, K, ynew, ytmp, p, km, xs, period, interp, phi_lo, phi_hi, lock,
             rtol, atol, n_active):
     """One DP5(4) step from (t, y) with K[0] = f(t, y) given. Writes the 5th-order
     solution to ``ynew`` and f(t+h, ynew) to K[6] (FSAL); returns the RMS error norm
     sqrt(sum((err_i / sk_i)^2) / n_active), sk_i = atol + rtol max(|y_i|, |ynew_i|)."""
     n = 12  # a compile-time constant: the stage loops unroll and vectorise
+    # the mesh coefficients of the stages first: they depend on time alone, and read here
+    # (independent chains) their latency overlaps instead of adding to each stage's
+    k2, x2, c2 = mesh_coeffs(t + C2 * h, p, km, xs, period, interp, phi_lo, phi_hi)
+    k3, x3, c3 = mesh_coeffs(t + C3 * h, p, km, xs, period, interp, phi_lo, phi_hi)
+    k4, x4, c4 = mesh_coeffs(t + C4 * h, p, km, xs, period, interp, phi_lo, phi_hi)
+    k5, x5, c5 = mesh_coeffs(t + C5 * h, p, km, xs, period, interp, phi_lo, phi_hi)
+    k6, x6, c6 = mesh_coeffs(t + h, p, km, xs, period, interp, phi_lo, phi_hi)  # also FSAL's
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * K[0, i]
-    rhs_stage(t + C2 * h, ytmp, K, 1, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    stage_of(k2, x2, c2, ytmp, K, 1, p, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A31 * K[0, i] + A32 * K[1, i])
-    rhs_stage(t + C3 * h, ytmp, K, 2, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    stage_of(k3, x3, c3, ytmp, K, 2, p, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A41 * K[0, i] + A42 * K[1, i] + A43 * K[2, i])
-    rhs_stage(t + C4 * h, ytmp, K, 3, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    stage_of(k4, x4, c4, ytmp, K, 3, p, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A51 * K[0, i] + A52 * K[1, i] + A53 * K[2, i] + A54 * K[3, i])
-    rhs_stage(t + C5 * h, ytmp, K, 4, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    stage_of(k5, x5, c5, ytmp, K, 4, p, lock)
     for i in range(n):
         ytmp[i] = y[i] + h * (A61 * K[0, i] + A62 * K[1, i] + A63 * K[2, i] + A64 * K[3, i]
                               + A65 * K[4, i])
-    rhs_stage(t + h, ytmp, K, 5, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    stage_of(k6, x6, c6, ytmp, K, 5, p, lock)
     for i in range(n):
         ynew[i] = y[i] + h * (A71 * K[0, i] + A73 * K[2, i] + A74 * K[3, i] + A75 * K[4, i]
                               + A76 * K[5, i])
-    rhs_stage(t + h, ynew, K, 6, p, km, xs, period, interp, phi_lo, phi_hi, lock)
+    stage_of(k6, x6, c6, ynew, K, 6, p, lock)
     acc = 0.0
     for i in range(n):
         err = h * (E1 * K[0, i] + E3 * K[2, i] + E4 * K[3, i] + E5 * K[4, i] + E6 * K[5, i]
@@ -674,13 +714,28 @@ N_PROBE_CONTACT = 1
 PROBE_SKIP = 0.25
 
 
+@njit(**JIT)
+def params_tuple(a):
+    """The parameter vector as a tuple of N_PARAMS floats, which the driver passes down in
+    place of the array. A tuple is a value: LLVM knows that no store into the stages or
+    the state can change it, so the parameters stay in registers across the stages of a
+    step. Read from an array, every parameter is reloaded after each store into K or
+    ytmp (they might alias). Measured 1.2x faster whole runs, bit-identical (the same
+    arithmetic; issue 14, benchmarks/bench_native.py)."""
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11],
+            a[12], a[13], a[14], a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22],
+            a[23], a[24], a[25], a[26], a[27], a[28], a[29], a[30], a[31], a[32], a[33])
+
+
 # ================================================================== the driver
 @njit(**JIT_ALLOC)
-def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+def run_point(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
               locate, use_bp, red, hist, stop):
     """Integrate one operating point and reduce its outputs.
 
+    ``params`` is the parameter vector (layout ``P_*``), read once into a tuple
+    (:func:`params_tuple`).
     The run covers t in [0, (n_settle + n_record) / f_mesh] (whole mesh cycles; the state
     at the end is returned in ``red[R_Y_END:R_Y_END + 12]``). Output points are
     j = 0 .. (n_settle + n_record) * ppc - 1 at t_j = j / (ppc f_mesh);
@@ -692,6 +747,7 @@ def run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
     ``stop`` (int64[1], shared with the caller) is read every STOP_POLL attempted steps:
     non-zero ends the run with INTERRUPTED (Ctrl-C inside one long point; issue 15).
     """
+    p = params_tuple(params)
     n = 12
     K = np.empty((7, n))
     y = np.empty(n)
