@@ -313,6 +313,14 @@ WHAT_IF = {
                            r'\1error_model="python"'),
     # Numba's reference-counted runtime in every function, not only the allocating drivers
     "NRT everywhere": (r'^JIT = dict\(JIT_ALLOC, _nrt=False\)$', 'JIT = dict(JIT_ALLOC)'),
+    # issue 14: the parameters read from the array at every use (no tuple, so no
+    # specialisation either: the model and method are read at run time)
+    "parameters from the array": (r'^(\s+)if spec == SPEC_DYTEM_STE:\n\s+p = params_tuple_dytem_ste\(params\)'
+                                  r'\n\s+else:\n\s+p = params_tuple\(params\)$', r'\1p = params'),
+    # issue 14, profile: the cost of the free-flight enclosure (a timing what-if only: with
+    # it off every free-flight step skips its probes, so results may differ)
+    "free-flight enclosure off": (r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h_try, y, K, p, km, xs, period, interp,\n'
+                                  r'\s+phi_lo, phi_hi\):$', r'\1if True:'),
 }
 
 
@@ -394,6 +402,14 @@ def main(quick: bool = False) -> C.Report:
                   "reference-counted runtime buys (measured): the kernel with NRT in every "
                   "function instead (100 settle + 20 record cycles)", wn)
         rep.data["what_if_nrt_everywhere"] = wn
+        wp = what_if(cases, "parameters from the array")
+        rep.table("What the parameter tuple and the DYTEM/STE specialisation buy (measured): the "
+                  "kernel reading every parameter from the array instead (issue 14)", wp)
+        rep.data["what_if_parameters_from_the_array"] = wp
+        wf = what_if(cases, "free-flight enclosure off")
+        rep.table("Profile: the share of the free-flight enclosure (measured): the kernel "
+                  "without it (every free-flight step unprobed; results may differ)", wf)
+        rep.data["what_if_free_flight_enclosure_off"] = wf
     rhs_ns = ns["kernel rhs (switch evaluated)"]
     rep.target("kernel rhs alone (jitted loop)", rhs_ns, RHS_TARGET_NS, higher=False, unit=" ns")
     worst = max(s["ns_per_eval"])

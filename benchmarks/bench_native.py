@@ -27,7 +27,10 @@ treatment (no breakpoints, no switch location), relative to W0; a disagreement a
 1e-3 W0 is a gross failure (the two would not be doing the same work).
 
 Timings are interleaved (C, kernel, C, kernel, ...) and the best of several repetitions
-is kept: the machine is shared.
+is kept: the machine is shared. They are CPU seconds of the calling thread
+(``time.thread_time``: both codes run single-threaded in that thread), not wall time, so
+the time the thread waits for a core on a loaded machine is not counted; on a quiet
+machine the two agree.
 """
 
 from __future__ import annotations
@@ -140,13 +143,25 @@ class KernelPoint:
                     red=r.copy())
 
 
+def cpu_per_call(fn, min_time: float) -> tuple[float, object]:
+    """(thread CPU seconds per call, last result): calls repeated until ``min_time``."""
+    n = 0
+    t0 = time.thread_time()
+    while True:
+        out = fn()
+        n += 1
+        dt = time.thread_time() - t0
+        if dt >= min_time:
+            return dt / n, out
+
+
 def interleaved(fns: dict, repeat: int, min_time: float) -> dict:
-    """Best seconds per call of each callable, timed in turn ``repeat`` times."""
+    """Best CPU seconds per call of each callable, timed in turn ``repeat`` times."""
     best = {k: math.inf for k in fns}
     last = {}
     for _ in range(repeat):
         for k, fn in fns.items():
-            dt, last[k] = C.best_of(fn, repeat=1, min_time=min_time)
+            dt, last[k] = cpu_per_call(fn, min_time)
             best[k] = min(best[k], dt)
     return best, last
 

@@ -96,3 +96,57 @@ def test_dp_step_equals_plain_stages(presets, name, model, method, lock, clamped
     err_t = K.dp_step(t, y, h, Kt, ynew_t, ytmp, K.params_tuple(p), *args[1:], 1e-6, 1e-12,
                       n_active)
     assert np.array_equal(ynew_t, want_y) and np.array_equal(Kt, want_k) and err_t == want_err
+
+
+def test_fsal_force_is_the_step_end_force(presets):
+    """dp_step_fsal's (W_drive, W_back) are mesh_force at (t + h, ynew): the switch test
+    at the step end reuses them in place of a new evaluation."""
+    s = presets["A"]
+    st = Settings()
+    p = params_vector(s, 10000.0, st)
+    km, xs, period, interp, *_ = table_arrays(s.mesh)
+    fm = p[K.P_FMESH]
+    y = initial_state(s, st)
+    y[3] += 2.0  # moving
+    for lock in (0, 1, 2):
+        for t, h, lo, hi in ((0.31 / fm, 0.004 / fm, -math.inf, math.inf),
+                             (0.31 / fm, 0.05 / fm, 0.30, 0.33)):  # the step end clamped
+            Ks = np.zeros((7, 12))
+            K.rhs(t, y, Ks[0], p, km, xs, period, interp, lo, hi, lock)
+            ynew, ytmp = np.empty(12), np.empty(12)
+            err, wd, wb = K.dp_step_fsal(t, y, h, Ks, ynew, ytmp, p, km, xs, period, interp,
+                                         lo, hi, lock, 1e-6, 1e-12, 12)
+            wd1, wb1, _, _ = K.mesh_force(t + h, ynew, p, km, xs, period, interp, lo, hi)
+            assert (wd, wb) == (wd1, wb1)
+            assert err == K.dp_step(t, y, h, Ks, ynew.copy(), ytmp, p, km, xs, period, interp,
+                                    lo, hi, lock, 1e-6, 1e-12, 12)
+
+
+@pytest.mark.parametrize("name,rpm", [("A", 10000.0), ("C", 9000.0), ("E", 12500.0)])
+@pytest.mark.parametrize("locate,use_bp", [(1, 1), (0, 0)])
+def test_specialised_driver_equals_the_general_one(presets, name, rpm, locate, use_bp):
+    """The driver compiled for the full model and the STE method (SPEC_DYTEM_STE, which
+    run_point picks for them) gives the general driver's results to the bit."""
+    s = presets[name]
+    st = Settings(settle_cycles=6, record_cycles=3)
+    p = params_vector(s, rpm, st)
+    y0 = initial_state(s, st)
+    km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(s.mesh)
+    out = {}
+    for spec in (K.SPEC_ANY, K.SPEC_DYTEM_STE):
+        red = np.zeros(st.reduction_size)
+        hist = np.zeros((150, K.N_HIST))
+        status = K.run_point_as(spec, p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                                6, 3, 50, 0, 8, 1e-6, 1e-12, 0.25 / p[K.P_FMESH], 10**6,
+                                locate, use_bp, red, hist, K.NO_STOP)
+        out[spec] = (status, red, hist)
+    (s0, r0, h0), (s1_, r1, h1) = out[K.SPEC_ANY], out[K.SPEC_DYTEM_STE]
+    assert s0 == s1_ == K.OK
+    assert r0[K.R_STEPS] > 0
+    assert np.array_equal(r0, r1) and np.array_equal(h0, h1)
+    # run_point's choice for these parameters
+    red = np.zeros(st.reduction_size)
+    hist = np.zeros((150, K.N_HIST))
+    K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, y0, 6, 3, 50, 0, 8, 1e-6,
+                1e-12, 0.25 / p[K.P_FMESH], 10**6, locate, use_bp, red, hist, K.NO_STOP)
+    assert np.array_equal(red, r1) and np.array_equal(hist, h1)
