@@ -312,11 +312,14 @@ def standalone(main):
 class KernelTimer:
     """Context manager timing every ``dopri5.run_point`` call made by ``simulate`` (the
     module attribute is wrapped, whatever its signature), so the kernel's own time can be
-    separated from simulate()'s Python set-up and DataFrame building."""
+    separated from simulate()'s Python set-up and DataFrame building. ``clock``: wall
+    time by default; ``time.thread_time`` gives the CPU seconds of the thread that runs the
+    kernel (robust on a loaded machine)."""
 
-    def __init__(self):
+    def __init__(self, clock=time.perf_counter):
         self.seconds = 0.0
         self.calls = 0
+        self._clock = clock
 
     def __enter__(self):
         from dytem_fast.kernel import dopri5
@@ -325,10 +328,12 @@ class KernelTimer:
         self._orig = dopri5.run_point
         orig = self._orig
 
+        clock = self._clock
+
         def timed(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0 = clock()
             out = orig(*args, **kwargs)
-            self.seconds += time.perf_counter() - t0
+            self.seconds += clock() - t0
             self.calls += 1
             return out
 

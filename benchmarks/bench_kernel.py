@@ -238,10 +238,10 @@ def micro(quick: bool) -> tuple[list[dict], dict]:
 
 
 # ------------------------------------------------------------------ whole runs
-def kernel_time(system, rpm, repeat=3, **kw):
+def kernel_time(system, rpm, repeat=3, clock=time.perf_counter, **kw):
     best = math.inf
     for _ in range(repeat):
-        with C.KernelTimer() as kt:
+        with C.KernelTimer(clock) as kt:
             r = simulate(system, rpm, history=False, **kw)
         best = min(best, kt.seconds)
     return best, r.metrics
@@ -327,7 +327,8 @@ WHAT_IF = {
 def what_if(cases, label: str) -> list[dict]:
     """What one of the kernel's compile choices buys, measured: the kernel module's current
     source with the edit :data:`WHAT_IF` [label], loaded from a temporary copy (the
-    package is untouched). Same inputs, results compared bit for bit."""
+    package is untouched). Same inputs, results compared bit for bit. Timed in CPU seconds
+    of the kernel's thread, interleaved (now, what-if, now, ...), best of 5 each."""
     import importlib
     import re
     import shutil
@@ -355,15 +356,23 @@ def what_if(cases, label: str) -> list[dict]:
         try:
             alt = importlib.import_module("whatif_kernel.dopri5")
             orig = K.run_point
+            cpu = time.thread_time
             for name, rpm in cases:
                 system = ozguven1991(name)
-                t0, m0 = kernel_time(system, rpm, repeat=3)
                 K.run_point = alt.run_point
                 try:
                     kernel_time(system, rpm, repeat=1)  # compile
-                    t1, m1 = kernel_time(system, rpm, repeat=3)
                 finally:
                     K.run_point = orig
+                t0 = t1 = math.inf
+                for _ in range(5):
+                    s0, m0 = kernel_time(system, rpm, repeat=1, clock=cpu)
+                    K.run_point = alt.run_point
+                    try:
+                        s1, m1 = kernel_time(system, rpm, repeat=1, clock=cpu)
+                    finally:
+                        K.run_point = orig
+                    t0, t1 = min(t0, s0), min(t1, s1)
                 same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
                 rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,
                              f"{label} ms": t1 * 1e3, "speed-up of the kernel's choice": t1 / t0,
