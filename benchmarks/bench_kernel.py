@@ -238,10 +238,10 @@ def micro(quick: bool) -> tuple[list[dict], dict]:
 
 
 # ------------------------------------------------------------------ whole runs
-def kernel_time(system, rpm, repeat=3, **kw):
+def kernel_time(system, rpm, repeat=3, clock=time.perf_counter, **kw):
     best = math.inf
     for _ in range(repeat):
-        with C.KernelTimer() as kt:
+        with C.KernelTimer(clock) as kt:
             r = simulate(system, rpm, history=False, **kw)
         best = min(best, kt.seconds)
     return best, r.metrics
@@ -313,13 +313,22 @@ WHAT_IF = {
                            r'\1error_model="python"'),
     # Numba's reference-counted runtime in every function, not only the allocating drivers
     "NRT everywhere": (r'^JIT = dict\(JIT_ALLOC, _nrt=False\)$', 'JIT = dict(JIT_ALLOC)'),
+    # issue 14: the parameters read from the array at every use (no tuple, so no
+    # specialisation either: the model and method are read at run time)
+    "parameters from the array": (r'^(\s+)if spec == SPEC_DYTEM_STE:\n\s+p = params_tuple_dytem_ste\(params\)'
+                                  r'\n\s+else:\n\s+p = params_tuple\(params\)$', r'\1p = params'),
+    # issue 14, profile: the cost of the free-flight enclosure (a timing what-if only: with
+    # it off every free-flight step skips its probes, so results may differ)
+    "free-flight enclosure off": (r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h_try, y, K, p, km, xs, period, interp,\n'
+                                  r'\s+phi_lo, phi_hi\):$', r'\1if True:'),
 }
 
 
 def what_if(cases, label: str) -> list[dict]:
     """What one of the kernel's compile choices buys, measured: the kernel module's current
     source with the edit :data:`WHAT_IF` [label], loaded from a temporary copy (the
-    package is untouched). Same inputs, results compared bit for bit."""
+    package is untouched). Same inputs, results compared bit for bit. Timed in CPU seconds
+    of the kernel's thread, interleaved (now, what-if, now, ...), best of 5 each."""
     import importlib
     import re
     import shutil
@@ -347,15 +356,23 @@ def what_if(cases, label: str) -> list[dict]:
         try:
             alt = importlib.import_module("whatif_kernel.dopri5")
             orig = K.run_point
+            cpu = time.thread_time
             for name, rpm in cases:
                 system = ozguven1991(name)
-                t0, m0 = kernel_time(system, rpm, repeat=3)
                 K.run_point = alt.run_point
                 try:
                     kernel_time(system, rpm, repeat=1)  # compile
-                    t1, m1 = kernel_time(system, rpm, repeat=3)
                 finally:
                     K.run_point = orig
+                t0 = t1 = math.inf
+                for _ in range(5):
+                    s0, m0 = kernel_time(system, rpm, repeat=1, clock=cpu)
+                    K.run_point = alt.run_point
+                    try:
+                        s1, m1 = kernel_time(system, rpm, repeat=1, clock=cpu)
+                    finally:
+                        K.run_point = orig
+                    t0, t1 = min(t0, s0), min(t1, s1)
                 same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
                 rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,
                              f"{label} ms": t1 * 1e3, "speed-up of the kernel's choice": t1 / t0,
@@ -394,6 +411,14 @@ def main(quick: bool = False) -> C.Report:
                   "reference-counted runtime buys (measured): the kernel with NRT in every "
                   "function instead (100 settle + 20 record cycles)", wn)
         rep.data["what_if_nrt_everywhere"] = wn
+        wp = what_if(cases, "parameters from the array")
+        rep.table("What the parameter tuple and the DYTEM/STE specialisation buy (measured): the "
+                  "kernel reading every parameter from the array instead (issue 14)", wp)
+        rep.data["what_if_parameters_from_the_array"] = wp
+        wf = what_if(cases, "free-flight enclosure off")
+        rep.table("Profile: the share of the free-flight enclosure (measured): the kernel "
+                  "without it (every free-flight step unprobed; results may differ)", wf)
+        rep.data["what_if_free_flight_enclosure_off"] = wf
     rhs_ns = ns["kernel rhs (switch evaluated)"]
     rep.target("kernel rhs alone (jitted loop)", rhs_ns, RHS_TARGET_NS, higher=False, unit=" ns")
     worst = max(s["ns_per_eval"])
