@@ -169,6 +169,49 @@ def test_backlash_oscillator_period_doubling(presets, ratio, period):
     assert np.ptp(kx) == pytest.approx(spread, rel=1e-3)
 
 
+def _duffing_poincare(gamma, m, settle=400, delta=0.3, omega=1.2, per_period=64):
+    """Poincaré samples of the forced Duffing oscillator x'' + delta x' - x + x^3 =
+    gamma cos(omega t) from (1, 0), integrated by scipy's DOP853 (rtol 1e-11, atol 1e-12;
+    shares no code with the kernel), in the form :func:`response.poincare_samples` gives
+    the classifier: (m, 4) rows (x, x', NaN, NaN) once per drive period after ``settle``
+    periods, the range of x over the recording window (``per_period`` output points a
+    period) and the drive frequency omega / 2 pi (the mesh frequency's role)."""
+    from scipy.integrate import solve_ivp
+
+    period = 2.0 * np.pi / omega
+
+    def rhs(t, y):
+        return [y[1], -delta * y[1] + y[0] - y[0] ** 3 + gamma * np.cos(omega * t)]
+
+    t_out = np.linspace(settle * period, (settle + m) * period, m * per_period + 1)
+    sol = solve_ivp(rhs, (0.0, t_out[-1]), [1.0, 0.0], method="DOP853", rtol=1e-11,
+                    atol=1e-12, t_eval=t_out)
+    assert sol.status == 0
+    at = np.arange(m) * per_period
+    samples = np.full((m, K.PC_VALUES), np.nan)
+    samples[:, 0], samples[:, 1] = sol.y[0, at], sol.y[1, at]
+    return samples, float(np.ptp(sol.y[0])), omega / (2.0 * np.pi)
+
+
+@pytest.mark.parametrize("gamma, expected", [
+    (0.20, "period-1"), (0.28, "period-2"), (0.29, "period-4"), (0.37, "period-5"),
+    (0.50, "chaotic")])
+def test_classifier_on_the_published_duffing_cascade(gamma, expected):
+    """The classic period-doubling cascade of the forced two-well Duffing oscillator
+    x'' + 0.3 x' - x + x^3 = gamma cos(1.2 t): period 1 at gamma = 0.20, period 2 at
+    0.28, period 4 at 0.29, period 5 at 0.37 and chaos at 0.50 (D. W. Jordan and P. Smith,
+    Nonlinear Ordinary Differential Equations, 4th ed., Oxford University Press 2007,
+    ch. 13; the same table in the Wikipedia article "Duffing equation"). The cubic is not
+    in the kernel's model, so scipy integrates it and the package's classifier gets its
+    Poincaré points as it gets the kernel's (:func:`_duffing_poincare`). For the periodic
+    ones the plain distinct-point test (|x_{q+k} - x_q|, no clustering) finds the same
+    period; at 0.50 no period up to 8 repeats."""
+    samples, span, f_drive = _duffing_poincare(gamma, 64)
+    assert R.classify(samples, span, f_drive, True)[0] == expected
+    period = _distinct_period(samples[:, 0], 1e-6 * span)
+    assert period == (None if expected == "chaotic" else int(expected.split("-")[1]))
+
+
 # -------------------------------------------------------------------- the classifier
 def test_classifier_on_synthetic_sequences():
     """Known sequences: a constant, a period-3 cycle, a circle rotation (a torus
