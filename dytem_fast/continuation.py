@@ -498,7 +498,8 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     Returns the columns of :func:`dytem_fast.sweep` plus ``branch`` (up, down, middle,
     none), ``converged``, ``newton_iterations``, ``shooting_residual``, ``floquet_max``,
     ``stable`` (nullable boolean: NA where no orbit was found), ``orbit_cycles``,
-    ``response`` (``period-k``, or ``failed`` where the row is time-marched),
+    ``response`` (``period-k``; where the row is time-marched, the march's classified
+    response, :func:`dytem_fast.shooting.march_response`),
     ``coexisting``, ``jump`` (the amplitude jumps after this row: module docstring),
     ``branch_end`` (on the last orbit of a branch: ``fold``, ``branch-point``,
     ``period-doubling``, ``neimark-sacker`` or ``ended``; NA elsewhere) and

@@ -91,7 +91,11 @@ period. The Floquet multipliers of a period-k orbit are the
 eigenvalues of the Jacobian of the k-period map (the monodromy over k T). The message
 says which period was found; ``orbit_cycles`` is k T in mesh cycles and ``response``
 is ``period-k``. Where no stable orbit is found, the row is the time-marched response
-(``converged`` False, ``response`` ``failed``).
+(``converged`` False); its ``response`` is the march's, by the classifier of
+time-marched sweeps (:func:`march_response`; ``failed`` only where the march's kernel
+run failed), from Poincare samples of its recording window, or of a continuation of the
+march by MARCH_POINCARE periods where the window is shorter (:func:`classify_continued`:
+not counted, nothing else of the row comes from it).
 
 Everything here is plain Python around the kernel; the kernel itself never raises
 (status codes), and a failing run makes Newton back off or fall back, never raise.
@@ -285,10 +289,14 @@ class PeriodMap:
         self.events = 0
         self.max_err = 0.0
 
-    def _kernel(self, z0, n_settle: int, n_record: int, hist=None):
-        """One kernel run from state z0 (no counting): (status, reductions)."""
+    def _kernel(self, z0, n_settle: int, n_record: int, hist=None, size: int | None = None):
+        """One kernel run from state z0 (no counting): (status, reductions). size: the
+        reduction array's length, default ``Settings.reduction_size``; a longer one (a
+        Settings with ``poincare`` > 0) adds the Poincare block, and the kernel then
+        samples the recording window into it (dopri5.sample_poincare) and leaves every
+        other reduction as it is."""
         s = self.s
-        out = np.zeros(s.reduction_size)  # with the order sums (Settings.orders)
+        out = np.zeros(s.reduction_size if size is None else size)  # with the order sums
         h = np.zeros((0, K.N_HIST)) if hist is None else hist
         budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
         status = interruptible(lambda stop: K.run_point(
@@ -306,9 +314,9 @@ class PeriodMap:
         self.events += int(out[K.R_EVENTS])
         self.max_err = max(self.max_err, float(out[K.R_MAX_ERR]))
 
-    def run(self, z0, n_settle: int, n_record: int, hist=None):
+    def run(self, z0, n_settle: int, n_record: int, hist=None, size: int | None = None):
         """One counted kernel run from state z0; returns (status, reductions)."""
-        status, out = self._kernel(z0, n_settle, n_record, hist)
+        status, out = self._kernel(z0, n_settle, n_record, hist, size)
         self._count(out)
         return status, out
 
@@ -474,6 +482,9 @@ class Outcome:
     runs: int = 0
     #: orbits found from the guesses but refused by ``accept``: (u, multipliers, cycles)
     refused: list = dataclasses.field(default_factory=list)
+    #: the response type of the fallback march's recording window (:func:`march_response`),
+    #: None where no march was recorded
+    march_response: str | None = None
 
     @property
     def cycles(self) -> int:
@@ -594,7 +605,11 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     # --- fallback: time march from march_from, then try to polish the end state
     if hist is not None:
         hist[:] = 0.0
-    st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, hist)
+    sampled = march_settings(settings, ncyc)
+    st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, hist,
+                     sampled.reduction_size)
+    marched_type = march_response(rec, sampled, st, p[K.P_FMESH])
+    rec = rec[:settings.reduction_size].copy()  # the Poincare block only classifies
     end = rec[K.R_Y_END:K.R_Y_END + 12].copy()
     marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
     why = "; ".join(notes) or "no orbit"
@@ -642,8 +657,60 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     if ncyc is not None:
         msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
                 + " cycles found)")
+    if st == K.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
+        marched_type = classify_continued(pm, end, ncyc)
     return Outcome(rec, st, False, iterations, best[0], math.nan, None, None, end, True, msg,
-                   hist, pm.runs, refused)
+                   hist, pm.runs, refused, marched_type)
+
+
+#: Poincare samples (excitation periods) the response type of a fallback march's row is
+#: decided from (period-k up to k = 16 by the classifier's m >= 4 k). 64 give System A's
+#: marched rows after its Neimark-Sacker end (sweeps/jump_hysteresis.toml) the same
+#: types as 256, at a quarter of the extra marching; bifurcation studies should still
+#: use ``poincare = 256`` (dytem_fast.response: a torus rich in combination lines)
+MARCH_POINCARE = 64
+
+
+def march_settings(settings: Settings, ncyc: int | None) -> Settings:
+    """The settings of the fallback march with Poincare sampling: ``poincare`` = the
+    excitation periods of its recording window (``record_cycles`` // the table period
+    in mesh cycles), at most MARCH_POINCARE; 0 (none) where that is under 4, the fewest
+    the classifier names a period from. Only the reduction array's length changes, so
+    every other reduction of the march is the same as without sampling."""
+    n = min(MARCH_POINCARE, settings.record_cycles // (ncyc or 1))
+    return dataclasses.replace(settings, poincare=n if n >= 4 else 0)
+
+
+def classify_continued(pm: PeriodMap, z_end: np.ndarray, ncyc: int | None) -> str:
+    """The response type of a fallback march whose recording window holds fewer than
+    MARCH_POINCARE excitation periods: the march continued from its end state
+    ``z_end`` for MARCH_POINCARE periods, sampled once a period and classified
+    (:func:`march_response`). The run is not counted (``pm.runs``, the step counters)
+    and nothing of the row but ``response`` comes from it: the row's metrics, counters
+    and end state stay those of the march."""
+    n = MARCH_POINCARE * (ncyc or 1)
+    sampled = dataclasses.replace(pm.s, record_cycles=max(pm.s.record_cycles, n),
+                                  poincare=MARCH_POINCARE)
+    status, red = pm._kernel(np.asarray(z_end, float), 0, n, None, sampled.reduction_size)
+    return march_response(red, sampled, status, pm.p[K.P_FMESH])
+
+
+def march_response(red: np.ndarray, sampled: Settings, status: int, fmesh: float) -> str:
+    """The response type of a fallback march's recording window (reductions ``red`` of
+    the length ``sampled.reduction_size``), by the classifier of time-marched sweeps
+    (:func:`dytem_fast.response.classify`: the same criteria and tolerances):
+    ``failed`` where the run failed, ``unsettled`` where the window holds fewer than
+    four excitation periods (nothing shows the response stationary)."""
+    from .response import classify, poincare_samples
+
+    if status != K.OK:
+        return "failed"
+    if sampled.poincare == 0:
+        return "unsettled"
+    samples = poincare_samples(red[None, :], sampled)[0]
+    label, _ = classify(samples, float(red[K.R_MAX_X] - red[K.R_MIN_X]), float(fmesh), True,
+                        sampled.max_period)
+    return label
 
 
 def poincare_points(pm: PeriodMap, z0: np.ndarray, ncyc: int, count: int) -> np.ndarray | None:
@@ -730,10 +797,13 @@ def least_period(pm: PeriodMap, u: np.ndarray, k: int, ncyc: int, tol: float) ->
 def response_type(out: "Outcome", table_cycles: int | None) -> str:
     """The ``response`` value of a shooting row: ``period-k`` for an orbit of k table
     periods (issue 12: the Poincare section is sampled once per table period, so a
-    period-k orbit has k distinct Poincare points), ``failed`` where no orbit was found."""
-    if not out.converged or out.orbit is None:
-        return "failed"
-    return f"period-{out.orbit.cycles // (table_cycles or 1)}"
+    period-k orbit has k distinct Poincare points); where no orbit was found and the row
+    is the fallback march, the classified response of its recording window
+    (:func:`march_response`: e.g. ``quasi-periodic`` on a torus, ``failed`` only where
+    the march's kernel run failed); ``failed`` where nothing was recorded."""
+    if out.converged and out.orbit is not None:
+        return f"period-{out.orbit.cycles // (table_cycles or 1)}"
+    return out.march_response if out.march_response is not None else "failed"
 
 
 def _totals(rec: np.ndarray, pm: PeriodMap) -> None:

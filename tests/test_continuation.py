@@ -396,7 +396,13 @@ def test_down_sweep_ends_its_branch_at_a_torus_and_jumps_later(system_a):
     assert [(j["rpm"], j["to_rpm"]) for j in jumps] == [(5900.0, 5850.0)]
     assert jumps[0]["to_converged"] and jumps[0]["df_pinion_to"] < 0.5 * jumps[0]["df_pinion_from"]
     torus = df[(df["rpm"] >= 5900.0) & (df["rpm"] <= 6400.0)]
-    assert (~torus["converged"]).all() and (torus["response"] == "failed").all()
+    assert (~torus["converged"]).all()
+    # the marched rows carry the classified response (shooting.march_response): a
+    # sustained torus line from 6400 to 6250 rpm; below, the march still decays or grows
+    # (the drop to the low branch follows at 5850 rpm)
+    kinds = dict(zip(torus["rpm"], torus["response"]))
+    assert all(kinds[r] == "quasi-periodic" for r in (6250.0, 6300.0, 6350.0, 6400.0))
+    assert all(kinds[r] == "unsettled" for r in np.arange(5900.0, 6201.0, 50.0))
     assert (torus["max_mesh_force"] > 5.0 * w0).all()  # still the high level
     assert list(df.loc[df["jump"], "rpm"]) == [5900.0]
     assert df["branch_end"].notna().sum() == 1

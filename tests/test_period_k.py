@@ -17,6 +17,7 @@ from dytem_fast.errors import ValidationError
 from dytem_fast.kernel import dopri5 as K
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
+from dytem_fast import shooting as S
 from dytem_fast.shooting import PeriodMap, ShootingOptions, floquet, reduction
 
 from test_shooting import _linear_multipliers
@@ -119,11 +120,14 @@ def test_long_time_march_agrees_with_the_period_two_orbit(presets, rpm):
 
 def test_max_period_one_finds_no_subharmonic(presets):
     """max_period = 1 (or subharmonic off) keeps the fallback on period-1 orbits: the
-    row is the time-marched response, ``response`` failed."""
+    row is the time-marched response. Its ``response`` is the classified march (not
+    ``failed``: the kernel run finished), and not ``period-1``: the period-1 orbit there
+    is unstable (it period-doubles), so the march does not settle onto it."""
     df = continuation_sweep(presets["B"], [B_SUBHARMONIC_RPM], direction="none", threads=1,
                             shooting={"max_period": 1})
     row = df.iloc[0]
-    assert not row["converged"] and row["response"] == "failed"
+    assert not row["converged"] and row["status"] == "ok"
+    assert row["response"] not in ("failed", "period-1")
     assert "period 1 cycles" in row["message"]
 
 
@@ -155,3 +159,46 @@ def test_up_sweep_through_b_subharmonic_band(presets):
     fresh = continuation_sweep(b, [B_SUBHARMONIC_RPM], direction="none", threads=1)
     assert df.loc[B_SUBHARMONIC_RPM, "df_pinion"] == pytest.approx(fresh["df_pinion"].iloc[0],
                                                                    rel=1e-5)
+
+
+def test_fallback_march_sampling_leaves_its_reductions_bit_identical(presets):
+    """The fallback march of a row without an orbit samples its Poincare points through
+    a longer reduction array (shooting.march_settings); every other reduction of the run
+    (metrics, order sums, end state, counters) must be the same, bit for bit, as without
+    it, and the samples must be the march's states (DTE within the window's range)."""
+    s = presets["B"]
+    run = Settings(start="shooting", settle_cycles=30, record_cycles=40)
+    p = params_vector(s, B_SUBHARMONIC_RPM, run)
+    base = initial_state(s, run)
+    pm = PeriodMap(p, table_arrays(s.mesh), run, reduction(p, base), 1)
+    sampled = S.march_settings(run, 1)
+    assert sampled.poincare == 40 and sampled.reduction_size > run.reduction_size
+    st0, plain = pm._kernel(base, 30, 40)
+    st1, full = pm._kernel(base, 30, 40, None, sampled.reduction_size)
+    assert st0 == st1 == K.OK
+    assert plain.tobytes() == full[:run.reduction_size].tobytes()
+    dte = full[run.reduction_size + K.PC_HEAD::K.PC_VALUES][:40]
+    assert full[run.reduction_size] == 40.0  # the sample count
+    assert np.all((dte >= plain[K.R_MIN_X]) & (dte <= plain[K.R_MAX_X]))
+
+
+def test_march_response_uses_the_classifier(linear_a):
+    """The response of a marched row: a linear system settled from its own orbit is
+    ``period-1`` (classifier of dytem_fast.response); a failed kernel run is ``failed``;
+    a window of fewer than four excitation periods is not classified (``unsettled``)."""
+    run = Settings(start="shooting", settle_cycles=0, record_cycles=20)
+    rpm = 4000.0
+    p = params_vector(linear_a, rpm, run)
+    base = initial_state(linear_a, run)
+    pm = PeriodMap(p, table_arrays(linear_a.mesh), run, reduction(p, base), 1)
+    out = S.solve(p, table_arrays(linear_a.mesh), run, base, ShootingOptions())
+    assert out.converged
+    z = out.orbit.state
+    assert S.classify_continued(pm, z, 1) == "period-1"
+    sampled = S.march_settings(run, 1)
+    st, red = pm._kernel(z, 0, 20, None, sampled.reduction_size)
+    assert S.march_response(red, sampled, st, p[K.P_FMESH]) == "period-1"
+    assert S.march_response(red, sampled, K.NON_FINITE, p[K.P_FMESH]) == "failed"
+    short = S.march_settings(Settings(start="shooting", record_cycles=3), 1)
+    assert short.poincare == 0
+    assert S.march_response(red[:short.reduction_size], short, K.OK, p[K.P_FMESH]) == "unsettled"
