@@ -24,6 +24,7 @@ import os
 import platform
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -302,43 +303,38 @@ def create_file(path: Path, prefix: str, suffix: str = ".tmp") -> tuple[int, Pat
     raise FileExistsError(f"cannot create a temporary file beside {path}")
 
 
+def _replace_atomic(path: Path, write: Callable) -> Path:
+    """Call ``write(fh)`` on a new temporary file beside ``path``, flush it to disk and
+    ``os.replace`` it onto ``path`` (so a power cut leaves the old file or the new one);
+    the temporary file is removed where anything fails."""
+    fd, tmp = create_file(path, f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
 def write_atomic(table, path: str | Path) -> Path:
-    """Write a pyarrow Table to ``path`` through a temporary file and ``os.replace``
-    (flushed to disk first, so a power cut leaves the old file or the new one)."""
+    """Write a pyarrow Table to ``path`` (its folder created) through a temporary file
+    and ``os.replace`` (:func:`_replace_atomic`)."""
     import pyarrow.parquet as pq
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = create_file(path, f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pq.write_table(table, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return _replace_atomic(path, lambda fh: pq.write_table(table, fh))
 
 
 def write_bytes_atomic(data: bytes, path: str | Path) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and ``os.replace`` (flushed
-    to disk first), as :func:`write_atomic` does for a table."""
-    path = Path(path)
-    fd, tmp = create_file(path, f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace``, as
+    :func:`write_atomic` does for a table."""
+    return _replace_atomic(Path(path), lambda fh: fh.write(data))
 
 
 def write_results(df: pd.DataFrame, path: str | Path, *, sweep_text: str | None = None,
