@@ -133,18 +133,20 @@ def machine_line(info: dict) -> str:
 
 
 # ------------------------------------------------------------------ timing
-def best_of(fn, repeat: int = 3, min_time: float = 0.0) -> tuple[float, object]:
-    """(best wall seconds of ``repeat`` calls, result of the last call). When a call is
-    faster than ``min_time``, it is repeated in a loop and the mean per call is taken."""
+def best_of(fn, repeat: int = 3, min_time: float = 0.0,
+            clock=time.perf_counter) -> tuple[float, object]:
+    """(best seconds of ``repeat`` calls by ``clock``, wall time unless told, result of
+    the last call). When a call is faster than ``min_time``, it is repeated in a loop and
+    the mean per call is taken."""
     best = math.inf
     out = None
     for _ in range(max(1, repeat)):
         n = 0
-        t0 = time.perf_counter()
+        t0 = clock()
         while True:
             out = fn()
             n += 1
-            dt = time.perf_counter() - t0
+            dt = clock() - t0
             if dt >= min_time:
                 break
         best = min(best, dt / n)

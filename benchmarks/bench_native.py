@@ -145,14 +145,7 @@ class KernelPoint:
 
 def cpu_per_call(fn, min_time: float) -> tuple[float, object]:
     """(thread CPU seconds per call, last result): calls repeated until ``min_time``."""
-    n = 0
-    t0 = time.thread_time()
-    while True:
-        out = fn()
-        n += 1
-        dt = time.thread_time() - t0
-        if dt >= min_time:
-            return dt / n, out
+    return C.best_of(fn, 1, min_time, clock=time.thread_time)
 
 
 def interleaved(fns: dict, repeat: int, min_time: float) -> dict:

@@ -268,9 +268,10 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
 def excitation_period_cycles(period: float) -> int:
     """The Poincare sampling interval of a mesh table of ``period`` mesh cycles: the
     table period where it is a whole number of cycles (the hunting period), else one
-    mesh cycle (as dopri5.sample_poincare)."""
-    n = int(period + 0.5)
-    return n if n >= 1 and abs(period - n) <= 1e-9 * period else 1
+    mesh cycle (the rule of dopri5.sample_poincare)."""
+    from .shooting import table_period_cycles
+
+    return table_period_cycles(period) or 1
 
 
 def check_poincare_window(period: float, settings: Settings) -> None:
