@@ -293,9 +293,9 @@ def iso_view(system) -> IsoView | None:
     R1^2)`` (MODEL.md eq. 16), per unit face width, the quantity ISO's eq. for m_red
     approximates from solid blanks; so n_E1 and the simulation share the gear inertias."""
     rebuild = system.mesh.rebuild
-    if rebuild is None or rebuild[0] != "from_geometry":
+    if rebuild is None or rebuild.name != "from_geometry":
         return None
-    kw = rebuild[1]
+    kw = rebuild.options
     pair, mods = kw["pair"], kw.get("modifications")
     opts = system.iso or IsoOptions()
     stiff = mesh_stiffness(pair, system.static_load, C_M=opts.C_M, C_R=1.0 if opts.C_R is None else opts.C_R,
@@ -332,9 +332,9 @@ def mesh_report(table, system=None, engagement_samples: int = 101) -> dict | Non
     """
     from .mesh.stiffness import pair_stiffness
 
-    if table.rebuild is None or table.rebuild[0] != "from_geometry":
+    if table.rebuild is None or table.rebuild.name != "from_geometry":
         return None
-    kw = table.rebuild[1]
+    kw = table.rebuild.options
     pair = kw["pair"]
     xi = np.linspace(0.0, pair.contact_ratio, engagement_samples)
     k_pair = pair_stiffness(pair, xi, n_points=kw.get("n_points", 32), plane_strain=kw.get("plane_strain", True))

@@ -84,17 +84,19 @@ ISO1328_COARSEST_CLASS = 11
 BACKLASH_CENTRE_ERROR, BACKLASH_CENTRE_WARN = 0.1, 0.01
 
 
-def check_system(system) -> None:
-    """Raise for a value far outside any gear drive, warn for an unusual one."""
+def check_system(system, units: dict[str, str]) -> None:
+    """Raise for a value far outside any gear drive, warn for an unusual one; ``units``
+    (field -> SI unit) names the unit in the messages (the system passes its own: this
+    module sits below :mod:`.system`)."""
     for name, (lo, hi) in HARD_BOUNDS.items():
         val = getattr(system, name)
         if val is not None and not lo <= val <= hi:
             raise ValidationError(name, val, f"outside any spur-gear drive (allowed: {lo:g} to "
-                                  f"{hi:g} {_unit(name)}; a bare number is SI: check the unit)")
+                                  f"{hi:g} {units[name]}; a bare number is SI: check the unit)")
     for name, (lo, hi) in SOFT_BOUNDS.items():
         val = getattr(system, name)
         if val is not None and not lo <= val <= hi:
-            _warn(f"{name} = {val:g}: unusual for a spur-gear drive (usual: {lo:g} to {hi:g} {_unit(name)})")
+            _warn(f"{name} = {val:g}: unusual for a spur-gear drive (usual: {lo:g} to {hi:g} {units[name]})")
     centre = centre_distance(system)
     b = system.backlash
     if b > BACKLASH_CENTRE_ERROR * centre:
@@ -118,8 +120,8 @@ def centre_distance(system) -> float:
 
 def _pair(system):
     rebuild = getattr(system.mesh, "rebuild", None)
-    if rebuild and rebuild[0] == "from_geometry" and isinstance(rebuild[1], dict):
-        return rebuild[1].get("pair")
+    if rebuild is not None and rebuild.name == "from_geometry":
+        return rebuild.options.get("pair")
     return None
 
 
@@ -129,8 +131,8 @@ def _check_modifications(system) -> None:
     pair = _pair(system)
     if pair is None:
         return
-    _check_errors(system.mesh.rebuild[1].get("errors"), pair)
-    mods = system.mesh.rebuild[1].get("modifications")
+    _check_errors(system.mesh.rebuild.options.get("errors"), pair)
+    mods = system.mesh.rebuild.options.get("modifications")
     if mods is None:
         return
     module = float(pair.module)
@@ -196,12 +198,6 @@ def _check_errors(errors, pair) -> None:
             if value > tolerance:
                 _warn(f"{key}: {value:g} m is above the ISO 1328-1 {what} tolerance of the coarsest "
                       f"class {ISO1328_COARSEST_CLASS} ({tolerance:.3g} m for gear {i})")
-
-
-def _unit(name: str) -> str:
-    from .system import _FIELDS
-
-    return _FIELDS[name][0] or "-"
 
 
 def _warn(message: str) -> None:

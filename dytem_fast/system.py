@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from .errors import ValidationError
 from .mesh.table import MeshTable
+from .plausibility import check_system
 
 # field -> (SI unit, rule) ; rules: "pos" > 0, "nonneg" >= 0, "int" integer >= 1
 _FIELDS: dict[str, tuple[str, str]] = {
@@ -46,6 +47,9 @@ _FIELDS: dict[str, tuple[str, str]] = {
     "drive_torque": ("N*m", "pos"),
     "load_torque": ("N*m", "pos?"),
 }
+
+#: field -> SI unit ("-" for a count or a ratio), for messages
+FIELD_UNITS: dict[str, str] = {name: unit or "-" for name, (unit, _) in _FIELDS.items()}
 
 #: Override names accepted by TOML files, ``vary`` and :meth:`GearSystem.replace`:
 #: name -> (SI unit, fields it sets). ``mesh_stiffness`` rescales the mesh table to the
@@ -146,9 +150,7 @@ class GearSystem:
             raise ValidationError("mesh", f"STE at {self.mesh.static_load:.10g} N",
                                   f"the mesh table must hold the STE at the static load "
                                   f"W0 = TD/R1 = {self.static_load:.10g} N")
-        from .plausibility import check_system  # values far outside any gear drive (issue 15)
-
-        check_system(self)
+        check_system(self, FIELD_UNITS)  # values far outside any gear drive (issue 15)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -252,9 +254,9 @@ class GearSystem:
         whose base radius is the paper's 47 mm beside the pair's 46.985 mm, are not built
         from their gears this way and keep accepting changes.)"""
         rebuild = self.mesh.rebuild
-        if rebuild is None or rebuild[0] != "from_geometry":
+        if rebuild is None or rebuild.name != "from_geometry":
             return
-        pair = rebuild[1]["pair"]
+        pair = rebuild.options["pair"]
         own = {"teeth_pinion": pair.z1, "teeth_gear": pair.z2,
                "base_radius_pinion": pair.gear(1).base_radius, "base_radius_gear": pair.gear(2).base_radius}
         if not all(math.isclose(getattr(self, k), v, rel_tol=1e-9) for k, v in own.items()):

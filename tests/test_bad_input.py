@@ -242,7 +242,7 @@ def test_bad_gear_table(tmp_path, key, data):
 
 def test_valid_gear_table(tmp_path):
     path = write(tmp_path, "g.toml", toml_doc({"preset": "ozguven1991-C"}, {"gears": KUBO}))
-    assert load_system(path).mesh.rebuild[0] == "from_geometry"
+    assert load_system(path).mesh.rebuild.name == "from_geometry"
 
 
 # ---------------------------------------------------------------- sweep files

@@ -53,7 +53,7 @@ def test_tip_relief_key_changes_the_mesh_and_the_response(tmp_path, head):
 
     plain = system(tmp_path, head + GEARS_3045)
     relieved = system(tmp_path, head + 'tip_relief = "8 um"\n' + GEARS_3045)
-    assert relieved.mesh.rebuild[1]["modifications"].pinion.amount == pytest.approx(8e-6)
+    assert relieved.mesh.rebuild.options["modifications"].pinion.amount == pytest.approx(8e-6)
     assert np.ptp(relieved.mesh.static_te) < 0.7 * np.ptp(plain.mesh.static_te)
     rpm = 6000.0
     a = simulate(plain, rpm, settle_cycles=20, record_cycles=5, history=False)
@@ -116,7 +116,7 @@ def test_modifications_and_errors_without_a_preset(tmp_path):
     for what, table in tables.items():
         s = system(tmp_path, OWN_DYNAMICS + GEARS_3045 + table)
         assert s.mesh.samples != base.mesh.samples or not np.allclose(s.mesh.static_te, base.mesh.static_te), what
-    root = system(tmp_path, OWN_DYNAMICS + GEARS_3045 + tables["root"]).mesh.rebuild[1]["modifications"]
+    root = system(tmp_path, OWN_DYNAMICS + GEARS_3045 + tables["root"]).mesh.rebuild.options["modifications"]
     assert root.pinion_root.amount == pytest.approx(8e-6) and root.pinion is None
 
 

@@ -185,13 +185,32 @@ def test_rebuild_kwargs_recompute_at_another_load():
     p = kubo1991()
     mods = _short_relief(p, 10e-6)
     t = from_geometry(p, W0, modifications=mods, samples_per_cycle=64)
-    name, kwargs = t.rebuild
-    assert name == "from_geometry" and "static_load" not in kwargs and kwargs["pair"] is p
-    from dytem_fast.mesh import build
-
-    t2 = getattr(build, name)(static_load=0.5 * W0, **kwargs)
+    options = t.rebuild.options
+    assert t.rebuild.name == "from_geometry" and "static_load" not in options and options["pair"] is p
+    t2 = t.rebuild(0.5 * W0)
     assert t2.samples == 64 and t2.static_load == 0.5 * W0
     assert not np.allclose(t2.static_te, 0.5 * t.static_te)  # modified gears: not proportional
+    direct = from_geometry(p, 0.5 * W0, modifications=mods, samples_per_cycle=64)
+    for field in ("mesh_stiffness", "static_te", "load_share", "stress_pinion", "breakpoints"):
+        np.testing.assert_array_equal(getattr(t2, field), getattr(direct, field))  # bit for bit
+    assert t.at_load(0.5 * W0).rebuild == t2.rebuild
+
+
+def test_rebuild_is_a_callable_that_pickles_and_compares_by_content():
+    """Dask ships tables by pickle; the rebuild travels as a reference to its constructor
+    (no name looked up in another module) and compares by builder and options."""
+    import pickle
+
+    t = from_geometry(kubo1991(), W0, samples_per_cycle=64)
+    back = pickle.loads(pickle.dumps(t))
+    assert back.rebuild == t.rebuild and back.rebuild.builder == MeshTable.from_geometry
+    np.testing.assert_array_equal(back.rebuild(0.5 * W0).static_te, t.rebuild(0.5 * W0).static_te)
+    assert t.rebuild != t.rebuild.with_options(samples_per_cycle=32)
+    name, options = t.rebuild  # the old (name, kwargs) pair, kept until issue 13 lands
+    assert (name, options) == (t.rebuild[0], t.rebuild[1]) == ("from_geometry", t.rebuild.options)
+    rect = MeshTable.rectangular(3e8, 1.5)
+    assert rect.rebuild.name == "rectangular" and pickle.loads(pickle.dumps(rect)).rebuild == rect.rebuild
+    assert rect.scaled(4e8).mean_stiffness == pytest.approx(4e8, rel=1e-12)
 
 
 def test_geometry_from_mapping_with_sub_tables():

@@ -16,9 +16,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from .geometry import FIELD_UNITS, GearPair
-from .ste import (GearErrors, Modifications, engagement_load_share, errors_from_mapping, loaded_ste,
-                  modifications_from_mapping)
-from .stress import engagement_stress
+from .ste import GearErrors, Modifications, errors_from_mapping, modifications_from_mapping
 from .table import MeshTable
 
 
@@ -50,29 +48,15 @@ def from_geometry(pair: GearPair, static_load: float, *, modifications: Modifica
     integrator must restart, and would still not place the exits (at phi = eps - 1,
     irrational in general) on the grid.
 
-    ``rebuild = ("from_geometry", kwargs)`` with every keyword except ``static_load``, so
+    ``rebuild`` is a :class:`~.table.Rebuild` of :meth:`MeshTable.from_geometry` with
+    every keyword except ``static_load`` (its ``options``), so
     :meth:`MeshTable.at_load` recomputes the STE at another load (it is not proportional
     to load for modified or erroneous gears). ``n_points`` (Gauss points per profile
     segment) and ``plane_strain``: see :func:`.stiffness.tooth_compliance`.
     """
-    if not isinstance(pair, GearPair):
-        raise ValidationError("pair", type(pair).__name__, "must be a GearPair")
-    if isinstance(engagement_samples, bool) or not isinstance(engagement_samples, (int, np.integer)) \
-            or engagement_samples < 3:
-        raise ValidationError("engagement_samples", engagement_samples, "must be an integer >= 3")
-    result = loaded_ste(pair, static_load, modifications=modifications, errors=errors,
-                        samples_per_cycle=samples_per_cycle, n_points=n_points, plane_strain=plane_strain)
-    eps = pair.contact_ratio
-    xi = np.arange(engagement_samples) * eps / (engagement_samples - 1)
-    share = engagement_load_share(pair, static_load, xi, modifications=modifications,
-                                  n_points=n_points, plane_strain=plane_strain)
-    sigma1, sigma2 = engagement_stress(pair, xi)
-    kwargs = dict(pair=pair, modifications=modifications, errors=errors, samples_per_cycle=samples_per_cycle,
-                  engagement_samples=engagement_samples, n_points=n_points, plane_strain=plane_strain)
-    return MeshTable.from_arrays(result.phi, result.loaded_stiffness, result.static_te, float(result.period),
-                                 static_load=static_load, contact_ratio=eps, load_share=share,
-                                 stress_pinion=sigma1, stress_gear=sigma2, interpolation="linear",
-                                 source="geometry", rebuild=("from_geometry", kwargs))
+    return MeshTable.from_geometry(pair, static_load, modifications=modifications, errors=errors,
+                                   samples_per_cycle=samples_per_cycle, engagement_samples=engagement_samples,
+                                   n_points=n_points, plane_strain=plane_strain)
 
 
 @dataclass(frozen=True)
@@ -159,11 +143,11 @@ def with_tip_relief(mesh: MeshTable, *, pinion: float | None = None,
     """
     from .ste import TipRelief
 
-    if mesh.rebuild is None or mesh.rebuild[0] != "from_geometry":
+    if mesh.rebuild is None or mesh.rebuild.name != "from_geometry":
         raise ValidationError("tip_relief", pinion if pinion is not None else gear,
                               f"needs a mesh computed from gear geometry ([gears] table); "
                               f"this one is {mesh.source}")
-    kwargs = dict(mesh.rebuild[1])
+    kwargs = dict(mesh.rebuild.options)
     pair: GearPair = kwargs["pair"]
     mods = kwargs.get("modifications") or Modifications()
     r1, r2 = pair.radii_at([pair.path.D, pair.path.B])

@@ -38,10 +38,12 @@ import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from ..errors import ValidationError
+from .curves import geometry_curves
 
 INTERPOLATIONS = ("linear", "previous")
 
@@ -67,6 +69,39 @@ def _finite_array(key: str, values, *, positive: bool = False, nonneg: bool = Fa
     return arr
 
 
+@dataclass(frozen=True)
+class Rebuild:
+    """How a constructor builds a table again at another static load:
+    ``rebuild(W0)`` is ``builder(static_load=W0, **options)``.
+
+    ``builder`` is the constructor itself (a classmethod of :class:`MeshTable`), not its
+    name, so the table needs no lookup and pickles (Dask ships tables) as a reference to
+    it. Two rebuilds are equal when builder and options are (dict equality).
+    """
+
+    builder: Callable[..., "MeshTable"]
+    options: dict
+
+    @property
+    def name(self) -> str:
+        """The constructor's name: ``"from_geometry"``, ``"rectangular"``, ``"sinusoid"``."""
+        return self.builder.__name__
+
+    def __call__(self, static_load: float) -> "MeshTable":
+        return self.builder(static_load=static_load, **self.options)
+
+    def with_options(self, **changes) -> "Rebuild":
+        """The same constructor with some options changed."""
+        return Rebuild(self.builder, {**self.options, **changes})
+
+    # (name, options) as a pair: moved to .name and .options; kept for callers until issue 13 lands
+    def __iter__(self):
+        return iter((self.name, self.options))
+
+    def __getitem__(self, i):
+        return (self.name, self.options)[i]
+
+
 @dataclass(frozen=True, eq=False)
 class MeshTable:
     """Mesh stiffness and loaded STE over one period, plus one pair's engagement curves.
@@ -86,15 +121,15 @@ class MeshTable:
     interpolation: str = "linear"
     breakpoints: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (mesh cycles)
     source: str = "arrays"
-    #: how to rebuild the table at another static load: (constructor name, kwargs)
-    rebuild: tuple | None = None
+    #: how to build the table again at another static load (None: bare arrays)
+    rebuild: Rebuild | None = None
 
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_arrays(cls, position, mesh_stiffness, static_te, period: float = 1.0, *,
                     static_load: float, contact_ratio: float, load_share=None,
                     stress_pinion=None, stress_gear=None, interpolation: str = "linear",
-                    breakpoints=None, source: str = "arrays", rebuild=None) -> "MeshTable":
+                    breakpoints=None, source: str = "arrays", rebuild: Rebuild | None = None) -> "MeshTable":
         """Table from samples.
 
         ``position`` (mesh cycles) must be ``i * period / n`` for ``i = 0..n-1`` (uniform,
@@ -191,7 +226,7 @@ class MeshTable:
                                stress_pinion=np.full(m, float(stress_pinion)),
                                stress_gear=np.full(m, float(stress_gear)),
                                interpolation="previous", source="rectangular",
-                               rebuild=("rectangular", kwargs))
+                               rebuild=Rebuild(cls.rectangular, kwargs))
 
     @classmethod
     def sinusoid(cls, mean_stiffness: float, static_load: float = 1.0, *,
@@ -220,16 +255,18 @@ class MeshTable:
                       samples=samples)
         return cls.from_arrays(phi, k, xs, 1.0, static_load=static_load,
                                contact_ratio=contact_ratio, interpolation="linear",
-                               source="sinusoid", rebuild=("sinusoid", kwargs))
+                               source="sinusoid", rebuild=Rebuild(cls.sinusoid, kwargs))
 
     @classmethod
     def from_geometry(cls, pair, static_load: float, **options) -> "MeshTable":
         """Table computed from gear geometry (tooth-pair stiffness by the potential-energy
         method, loaded STE with modifications and errors, ISO root stress): see
         :func:`dytem_fast.mesh.build.from_geometry` for the options and references."""
-        from .build import from_geometry
-
-        return from_geometry(pair, static_load, **options)
+        c = geometry_curves(pair, static_load, **options)
+        return cls.from_arrays(c.phi, c.mesh_stiffness, c.static_te, c.period, static_load=static_load,
+                               contact_ratio=c.contact_ratio, load_share=c.load_share,
+                               stress_pinion=c.stress_pinion, stress_gear=c.stress_gear, interpolation="linear",
+                               source="geometry", rebuild=Rebuild(cls.from_geometry, c.options))
 
     # --------------------------------------------------------------------- derived
     @property
@@ -292,8 +329,7 @@ class MeshTable:
             raise ValidationError("static_load", static_load,
                                   f"this mesh table ({self.source}) holds the STE at "
                                   f"{self.static_load:.6g} N only; rebuild it at the new load")
-        name, kwargs = self.rebuild
-        return getattr(type(self), name)(static_load=static_load, **kwargs)
+        return self.rebuild(static_load)
 
     def scaled(self, mean_stiffness: float) -> "MeshTable":
         """Stiffness scaled so that its time mean is ``mean_stiffness`` (N/m).
@@ -303,10 +339,8 @@ class MeshTable:
         """
         if not (math.isfinite(mean_stiffness) and mean_stiffness > 0):
             raise ValidationError("mesh_stiffness", mean_stiffness, "must be a finite number > 0 (N/m)")
-        if self.rebuild is not None and "mean_stiffness" in self.rebuild[1]:
-            name, kwargs = self.rebuild
-            kwargs = dict(kwargs, mean_stiffness=mean_stiffness)
-            return getattr(type(self), name)(static_load=self.static_load, **kwargs)
+        if self.rebuild is not None and "mean_stiffness" in self.rebuild.options:
+            return self.rebuild.with_options(mean_stiffness=mean_stiffness)(self.static_load)
         f = mean_stiffness / self.mean_stiffness
         k = self.mesh_stiffness * f
         xs = self.static_te - self.static_load / self.mesh_stiffness + self.static_load / k
