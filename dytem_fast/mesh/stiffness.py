@@ -52,7 +52,8 @@ import math
 import numpy as np
 
 from ..errors import ValidationError
-from .geometry import GearPair, ToothGeometry
+from .geometry import GearPair
+from .tooth import ToothGeometry
 
 #: Sainsot, Velex & Duverger 2004, coefficient table: rows L*, M*, P*, Q*; columns A..F.
 SAINSOT_COEFFICIENTS = np.array([

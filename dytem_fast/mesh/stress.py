@@ -2,7 +2,7 @@
 
 ISO 6336-3:2006 (method B) puts the critical section of an external tooth where the
 tangent to the fillet makes 30 deg with the tooth centre line. On the trochoidal fillet
-of :meth:`.geometry.ToothGeometry.fillet` the fillet normal turns by ``gamma + phi``
+of :meth:`.tooth.ToothGeometry.fillet` the fillet normal turns by ``gamma + phi``
 with ``phi = -(v_c tan(gamma) + u_c) / r``, so the 30 deg point solves
 
     gamma = pi/3 - pi/z + u_c / r + (v_c / r) tan(gamma)
@@ -38,7 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ValidationError
-from .geometry import GearPair, ToothGeometry, _bisect
+from .geometry import GearPair
+from .tooth import ToothGeometry, bisect
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ def critical_section(tooth: ToothGeometry) -> CriticalSection:
     if not residual(lo) > 0 > residual(hi):
         raise ValidationError("rack_tip_radius_coefficient", tooth.rack_tip_radius / tooth.module,
                               "the 30 deg tangent point is not on the fillet of this tooth")
-    gamma = _bisect(residual, lo, hi)
+    gamma = bisect(residual, lo, hi)
     x, y, _, _, rho = tooth.fillet(np.array([gamma]))
     return CriticalSection(gamma=gamma, x=float(x[0]), thickness=2.0 * float(y[0]), fillet_radius=float(rho[0]))
 
