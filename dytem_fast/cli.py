@@ -196,8 +196,10 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
     """Simulate one operating point and print its metrics."""
     from .config import load_system
     from .errors import ValidationError
-    from .kernel.pack import METRIC_UNITS, Settings, check_rpm, order_units
-    from .simulation import HISTORY_UNITS, simulate
+    from .api import simulate
+    from .kernel.pack import check_rpm, order_units
+    from .options import Settings
+    from .schema import HISTORY_UNITS, METRIC_UNITS
 
     if output is not None and output.suffix not in (".parquet", ".csv"):  # before the run
         raise ValidationError("output", str(output), "the history is written as a .parquet or .csv file")
@@ -237,9 +239,9 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             write_results(hist, output, settings={"system": sys_.name, "rpm": rpm})
         typer.echo(f"history: {output} ({len(hist)} rows)")
     if plot is not None:
-        from .plots import provenance, save_figure
+        from .plots import plot_history, provenance, save_figure
 
-        save_figure(resp.plot(x=plot_x), plot, provenance(system=system, rpm=f"{rpm:g}"))
+        save_figure(plot_history(resp, x=plot_x), plot, provenance(system=system, rpm=f"{rpm:g}"))
         typer.echo(f"figure: {plot}")
     if not resp.ok:
         raise typer.Exit(1)

@@ -46,16 +46,15 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ValidationError
+from .options import CONTINUATION_KEYS, SETTING_NAMES, Settings, check_continuation, check_march
+from .schema import METHODS, MODELS
 from .units import to_si
 
 MESH_KINDS = ("rectangular", "sinusoid", "file", "geometry")
-SETTINGS_KEYS = ("method", "model", "start", "settle_cycles", "record_cycles", "points_per_cycle",
-                 "solver", "rtol", "atol", "substeps", "max_step", "max_steps",
-                 "locate_switches", "breakpoints", "orders", "poincare", "max_period")
+#: the [settings] keys of the run settings (dytem_fast.options.RUN_SETTINGS)
+SETTINGS_KEYS = SETTING_NAMES
 #: [settings] key of a time-marched run-up / run-down (issue 12, dytem_fast.runup)
 MARCH_KEY = "march"
-#: [settings] keys of continuation sweeps by shooting (issue 7, dytem_fast.continuation)
-CONTINUATION_KEYS = ("direction", "middle", "segments", "shooting")
 #: the grid-size limit above which the CLI asks for --yes
 MAX_POINTS_WITHOUT_CONFIRMATION = 100_000
 #: grids above this are refused (the flattened grid needs ~0.5 kB a point)
@@ -482,7 +481,6 @@ def _values(key: str, spec, unit: str) -> list:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Parse and validate a sweep file (nothing is computed)."""
-    from .kernel.pack import METHODS, MODELS
     from .system import OVERRIDES
 
     path = Path(path)
@@ -594,8 +592,6 @@ def load_sweep(path: str | Path) -> SweepSpec:
                      continuation, sources, march)
     # validate the settings and the varied values now (each value once, not every grid
     # variant: build_grid checks every point before any work, and 10^6-point grids load fast)
-    from .kernel.pack import Settings
-
     Settings(**run_settings)
     for name, sys_ in systems.items():
         for key, vals in vary.items():
@@ -640,8 +636,6 @@ def _march_setting(settings: dict, continuation, rpm: np.ndarray, rpm_spec) -> s
         raise ValidationError(f"settings.{MARCH_KEY}", march, "is a time-marched run-up / run-down; "
                               'a sweep by shooting (start = "shooting", direction) continues '
                               "along speed already")
-    from .runup import check_march
-
     try:
         check_march(march, rpm)
     except ValidationError as exc:
@@ -662,20 +656,6 @@ def _continuation_settings(settings: dict) -> dict | None:
                                   f'needs start = "shooting" (start is {start!r})')
         if not given:
             return None
-    from .continuation import DIRECTIONS  # only for sweeps by shooting
-    from .shooting import ShootingOptions
-    direction = settings.get("direction", "none")
-    if direction not in DIRECTIONS:
-        raise ValidationError("settings.direction", direction, f"must be one of {', '.join(DIRECTIONS)}")
-    middle = settings.get("middle", True)
-    if not isinstance(middle, bool):
-        raise ValidationError("settings.middle", middle, "must be true or false")
-    shooting = settings.get("shooting", {})
-    try:
-        ShootingOptions.from_any(shooting)
-    except ValidationError as exc:
-        raise ValidationError(f"settings.{exc.key}", exc.value, exc.rule) from None
-    segments = settings.get("segments")
-    if segments is not None and (isinstance(segments, bool) or not isinstance(segments, int) or segments < 1):
-        raise ValidationError("settings.segments", segments, "must be a whole number >= 1 (leave it out: automatic)")
-    return {"direction": direction, "middle": middle, "segments": segments, "shooting": dict(shooting)}
+    return check_continuation(settings.get("direction", "none"), settings.get("middle", True),
+                              settings.get("segments"), settings.get("shooting", {}),
+                              prefix="settings.")

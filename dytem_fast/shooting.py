@@ -111,12 +111,16 @@ import numpy as np
 
 from .interrupt import interruptible
 from .kernel import dopri5 as K
-from .kernel.pack import STATUS_MESSAGES, STATUS_NAMES, Settings
+from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
+from .modes import mesh_stiffness_matrix, pair_stiffness_matrix
+from .options import Settings
+from .schema import STATUS_MESSAGES, STATUS_NAMES
+from .simulation import Response, point_metrics
 
-#: Default Newton tolerance on the shooting residual (energy-scaled, dimensionless).
-TOL = 1e-6
-#: Default longest period sought by the fallback, in table periods (issue 12).
-MAX_PERIOD = 8
+# moved to dytem_fast.options; kept for callers until issue 13 lands
+from .options import SHOOTING_MAX_PERIOD as MAX_PERIOD, SHOOTING_TOL as TOL  # noqa: E402,F401
+from .options import ShootingOptions  # noqa: E402,F401
+
 #: A period k is a candidate of the fallback when the Poincare points of the marched
 #: response, one per table period, return within this fraction of their spread after k
 #: periods (a settling period-k response: |z_k - z_0| small against max |z_j - z_0|).
@@ -124,67 +128,6 @@ PERIOD_RETURN = 0.2
 #: ... and at most this many candidate periods are tried by Newton (each costs k-period
 #: Jacobians: n runs of k periods).
 PERIOD_CANDIDATES = 2
-
-
-@dataclass(frozen=True)
-class ShootingOptions:
-    """Options of the shooting solver (all dimensionless unless stated).
-
-    tol: Newton stops when the shooting residual (module docstring) is <= tol.
-    max_iterations: Newton iterations (Jacobian solves) at most, per attempt.
-    fd_step: finite-difference step of the Jacobian, in the energy units of ``u``.
-    trust_radius: largest Newton step, in the energy units of ``u`` (1 = a deviation
-      carrying the static mesh strain energy).
-    floquet_refresh: recompute the Jacobian at the converged orbit when the last one was
-      taken farther than this from it (energy units).
-    subharmonic: on failure, also try period-k orbits, k = 2 .. max_period table
-      periods, after time marching (module docstring, "Fallback").
-    max_period: the longest period sought, in table periods (default 8).
-    fallback: time-march when Newton fails (else report the failure with NaN metrics).
-    record_window: record ``record_cycles`` from a converged orbit instead of its one
-      period (module docstring, "Recording").
-    """
-
-    tol: float = TOL
-    max_iterations: int = 12
-    fd_step: float = 1e-3
-    trust_radius: float = 0.5
-    floquet_refresh: float = 1e-2
-    subharmonic: bool = True
-    max_period: int = MAX_PERIOD
-    fallback: bool = True
-    record_window: bool = False
-
-    def __post_init__(self):
-        from .errors import ValidationError
-
-        for key in ("tol", "fd_step", "trust_radius", "floquet_refresh"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ValidationError(f"shooting.{key}", v, "must be a finite number > 0")
-        for key in ("max_iterations", "max_period"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValidationError(f"shooting.{key}", v, "must be a whole number >= 1")
-        for key in ("subharmonic", "fallback", "record_window"):
-            if not isinstance(getattr(self, key), (bool, np.bool_)):
-                raise ValidationError(f"shooting.{key}", getattr(self, key), "must be true or false")
-
-    @classmethod
-    def from_any(cls, value) -> "ShootingOptions":
-        from .errors import ValidationError
-
-        if value is None:
-            return cls()
-        if isinstance(value, cls):
-            return value
-        if isinstance(value, dict):
-            unknown = set(value) - set(cls.__dataclass_fields__)
-            if unknown:
-                raise ValidationError(f"shooting.{sorted(unknown)[0]}", value[sorted(unknown)[0]],
-                                      f"unknown option; known: {', '.join(cls.__dataclass_fields__)}")
-            return cls(**value)
-        raise ValidationError("shooting", value, "must be a mapping of shooting options")
 
 
 # ====================================================================== reduced space
@@ -224,16 +167,12 @@ def reduction(p: np.ndarray, base: np.ndarray) -> Reduction:
     if p[K.P_MODEL] == K.MODEL_DYTE:
         dofs = np.array([1, 2])  # th1, th2 in the 6-DOF order (thD, th1, th2, thL, y1, y2)
         mass = np.array([p[K.P_I1], p[K.P_I2]])
-        g = np.array([p[K.P_R1], -p[K.P_R2]])
-        stiff = kbar * np.outer(g, g)
+        stiff = pair_stiffness_matrix(kbar, p[K.P_R1], p[K.P_R2])
     else:
         dofs = np.arange(6)
         mass = np.array([p[K.P_ID], p[K.P_I1], p[K.P_I2], p[K.P_IL], p[K.P_M1], p[K.P_M2]])
-        a = np.array([1.0, -1.0, 0, 0, 0, 0])
-        b = np.array([0, 0, 1.0, -1.0, 0, 0])
-        g = np.array([0, p[K.P_R1], -p[K.P_R2], 0, -1.0, 1.0])
-        stiff = (p[K.P_KT1] * np.outer(a, a) + p[K.P_KT2] * np.outer(b, b)
-                 + np.diag([0, 0, 0, 0, p[K.P_K1], p[K.P_K2]]) + kbar * np.outer(g, g))
+        stiff = mesh_stiffness_matrix(p[K.P_KT1], p[K.P_KT2], p[K.P_K1], p[K.P_K2], kbar,
+                                      p[K.P_R1], p[K.P_R2])
     mh = 1.0 / np.sqrt(mass)
     w2, v = np.linalg.eigh(mh[:, None] * stiff * mh[None, :])
     w = np.sqrt(np.clip(w2, 0.0, None))
@@ -833,9 +772,6 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     metrics add ``converged``, ``newton_iterations``, ``shooting_residual``,
     ``floquet_max``, ``stable`` and ``orbit_cycles``, and whose ``orbit`` holds the
     periodic orbit (state, multipliers, monodromy) when one was found."""
-    from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
-    from .simulation import Response, point_metrics
-
     opts = ShootingOptions.from_any(options)
     rpm = check_rpm(rpm)
     p = params_vector(system, rpm, settings)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .plots import varied_columns
+from .schema import varied_columns
 
 FACTORS = ("df_pinion", "df_gear", "df_force")
 

@@ -224,7 +224,7 @@ def test_history_figure(presets):
     assert fig.axes[-1].get_xlabel() == "time from the start of the recording window (ms)"
     plt.close(fig)
     r = simulate(presets["A"], 9000, settle_cycles=5, record_cycles=2, model="dyte")
-    fig = r.plot()
+    fig = plot_history(r)
     assert len([a for a in fig.axes if a.get_ylabel()]) == 3  # no shaft torques in DYTE
     plt.close(fig)
 

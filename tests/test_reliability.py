@@ -350,7 +350,7 @@ def test_ctrl_c_inside_one_long_point_is_honoured_at_once(tmp_path):
 def _run_and_interrupt(args: list[str], tmp_path: Path) -> tuple[subprocess.CompletedProcess, float]:
     """``dytem ARGS`` in a subprocess, SIGINT one second after its heading line (printed
     just before the kernel call): (the finished process, seconds from the signal to its end)."""
-    from dytem_fast.simulation import simulate
+    from dytem_fast import simulate
     from dytem_fast.presets import preset
 
     simulate(preset("ozguven1991-C"), 9000, settle_cycles=1, record_cycles=1, history=False)

@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 
 from ..ownership import FIGURE_CREATOR, figure_metadata
+from ..schema import GRID_COLUMNS, varied_columns  # noqa: F401 (plots re-exports them)
 
-GRID_COLUMNS = ("system", "model", "method", "rpm", "mesh_frequency", "branch")
 FACTOR_NAMES = {"df_pinion": "dynamic factor, pinion (stress based)",
                 "df_gear": "dynamic factor, gear (stress based)",
                 "df_force": "dynamic factor (force based)"}
@@ -70,14 +70,6 @@ def display(unit: str) -> tuple[float, str]:
 
 def short_name(col: str) -> str:
     return SHORT_NAMES.get(col, col.replace("_", " "))
-
-
-def varied_columns(df: pd.DataFrame) -> list[str]:
-    """The varied-parameter columns of a sweep result (between ``method`` and ``rpm``)."""
-    cols = list(df.columns)
-    if "method" in cols and "rpm" in cols:
-        return [c for c in cols[cols.index("method") + 1: cols.index("rpm")] if c not in GRID_COLUMNS]
-    return []
 
 
 # ---------------------------------------------------------------- the sweep behind a table
