@@ -109,280 +109,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .interrupt import interruptible
 from .kernel import dopri5 as K
 from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
-from .modes import mesh_stiffness_matrix, pair_stiffness_matrix
 from .options import Settings
 from .schema import STATUS_MESSAGES, STATUS_NAMES
 from .simulation import Response, point_metrics
+# the numerics moved to dytem_fast.periodmap; the names are kept here for callers
+from .periodmap import (FLIP_KICK, PERIOD_CANDIDATES, PERIOD_RETURN, NewtonResult,  # noqa: F401
+                        PeriodMap, Reduction, candidate_periods, flip_kick, floquet,
+                        least_period, newton, poincare_points, reduction)
 
 # moved to dytem_fast.options; kept for callers until issue 13 lands
 from .options import SHOOTING_MAX_PERIOD as MAX_PERIOD, SHOOTING_TOL as TOL  # noqa: E402,F401
 from .options import ShootingOptions  # noqa: E402,F401
-
-#: A period k is a candidate of the fallback when the Poincare points of the marched
-#: response, one per table period, return within this fraction of their spread after k
-#: periods (a settling period-k response: |z_k - z_0| small against max |z_j - z_0|).
-PERIOD_RETURN = 0.2
-#: ... and at most this many candidate periods are tried by Newton (each costs k-period
-#: Jacobians: n runs of k periods).
-PERIOD_CANDIDATES = 2
-
-
-# ====================================================================== reduced space
-@dataclass
-class Reduction:
-    """The symmetry-reduced coordinates z = base + embed @ u (module docstring).
-
-    base: (12,) static state z_s. embed: (12, n). project: (n, 12), project @ embed = I,
-    and project annihilates the rigid rotation angle and speed. omega: (n/2,) elastic
-    natural frequencies (rad/s). e_ref: static mesh strain energy W0^2/(2k) (J).
-    ok/reason: False with a reason where the reduction does not exist (more than one
-    zero-frequency mode, e.g. a free shaft), so no periodic orbit can be isolated."""
-
-    base: np.ndarray
-    embed: np.ndarray
-    project: np.ndarray
-    omega: np.ndarray
-    e_ref: float
-    ok: bool = True
-    reason: str = ""
-
-    @property
-    def n(self) -> int:
-        return int(self.embed.shape[1])
-
-    def state(self, u: np.ndarray) -> np.ndarray:
-        return self.base + self.embed @ u
-
-    def coords(self, z: np.ndarray) -> np.ndarray:
-        return self.project @ (z - self.base)
-
-
-def reduction(p: np.ndarray, base: np.ndarray) -> Reduction:
-    """The reduced coordinates for the kernel parameter vector ``p`` (``pack.params_vector``)
-    around the static state ``base`` (``pack.initial_state`` with the steady start)."""
-    kbar = p[K.P_KBAR]
-    if p[K.P_MODEL] == K.MODEL_DYTE:
-        dofs = np.array([1, 2])  # th1, th2 in the 6-DOF order (thD, th1, th2, thL, y1, y2)
-        mass = np.array([p[K.P_I1], p[K.P_I2]])
-        stiff = pair_stiffness_matrix(kbar, p[K.P_R1], p[K.P_R2])
-    else:
-        dofs = np.arange(6)
-        mass = np.array([p[K.P_ID], p[K.P_I1], p[K.P_I2], p[K.P_IL], p[K.P_M1], p[K.P_M2]])
-        stiff = mesh_stiffness_matrix(p[K.P_KT1], p[K.P_KT2], p[K.P_K1], p[K.P_K2], kbar,
-                                      p[K.P_R1], p[K.P_R2])
-    mh = 1.0 / np.sqrt(mass)
-    w2, v = np.linalg.eigh(mh[:, None] * stiff * mh[None, :])
-    w = np.sqrt(np.clip(w2, 0.0, None))
-    phi = mh[:, None] * v  # mass-normalised: phi^T M phi = I
-    elastic = w > 1e-6 * w.max()
-    n_rigid = int((~elastic).sum())
-    e_ref = 0.5 * p[K.P_W0] ** 2 / kbar
-    sq = math.sqrt(2.0 * e_ref)
-    w = w[elastic]
-    phi = phi[:, elastic]
-    m = w.size
-    embed = np.zeros((12, 2 * m))
-    project = np.zeros((2 * m, 12))
-    pos = 2 * dofs
-    vel = 2 * dofs + 1
-    for k in range(m):
-        embed[pos, k] = phi[:, k] * sq / w[k]
-        embed[vel, m + k] = phi[:, k] * sq
-        mphi = mass * phi[:, k]
-        project[k, pos] = w[k] * mphi / sq
-        project[m + k, vel] = mphi / sq
-    ok = n_rigid == 1
-    reason = "" if ok else (f"the linearised system has {n_rigid} zero-frequency modes (one "
-                            "expected, the rigid rotation): no isolated periodic orbit")
-    return Reduction(np.array(base, float), embed, project, np.concatenate([w, w]), e_ref, ok,
-                     reason)
-
-
-# ====================================================================== the period map
-class PeriodMap:
-    """The reduced period map u -> G(u) over ``cycles`` mesh cycles, on the kernel.
-
-    ``table`` is the 9-tuple of :func:`dytem_fast.kernel.pack.table_arrays`. Counts the
-    kernel runs and their steps (``runs``, ``steps``, ``rejected``, ``nfev``, ``events``).
-    ``pool``: an optional executor on which the n finite-difference runs of a Jacobian
-    are run concurrently (the kernel releases the GIL; every run is a deterministic
-    function of its input, so the Jacobian does not depend on the pool)."""
-
-    def __init__(self, p, table, settings: Settings, red: Reduction, cycles: int,
-                 fd_step: float = 1e-3, pool=None):
-        self.p = p
-        self.fd_step = float(fd_step)
-        self.table = table
-        self.s = settings
-        self.red = red
-        self.cycles = int(cycles)
-        self.pool = pool
-        self.hmax = settings.max_step / p[K.P_FMESH]
-        self.runs = 0
-        self.steps = 0
-        self.rejected = 0
-        self.nfev = 0
-        self.events = 0
-        self.max_err = 0.0
-
-    def _kernel(self, z0, n_settle: int, n_record: int, hist=None, size: int | None = None):
-        """One kernel run from state z0 (no counting): (status, reductions). size: the
-        reduction array's length, default ``Settings.reduction_size``; a longer one (a
-        Settings with ``poincare`` > 0) adds the Poincare block, and the kernel then
-        samples the recording window into it (dopri5.sample_poincare) and leaves every
-        other reduction as it is."""
-        s = self.s
-        out = np.zeros(s.reduction_size if size is None else size)  # with the order sums
-        h = np.zeros((0, K.N_HIST)) if hist is None else hist
-        budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
-        status = interruptible(lambda stop: K.run_point(
-            self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
-            int(n_settle), int(n_record), s.points_per_cycle,
-            int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
-            int(budget), int(s.locate_switches), int(s.breakpoints), out, h, stop))
-        return int(status), out
-
-    def _count(self, out):
-        self.runs += 1
-        self.steps += int(out[K.R_STEPS])
-        self.rejected += int(out[K.R_REJECTED])
-        self.nfev += int(out[K.R_NFEV])
-        self.events += int(out[K.R_EVENTS])
-        self.max_err = max(self.max_err, float(out[K.R_MAX_ERR]))
-
-    def run(self, z0, n_settle: int, n_record: int, hist=None, size: int | None = None):
-        """One counted kernel run from state z0; returns (status, reductions)."""
-        status, out = self._kernel(z0, n_settle, n_record, hist, size)
-        self._count(out)
-        return status, out
-
-    def _map(self, status, out):
-        if status != K.OK:
-            return np.full(self.red.n, np.nan), out, status
-        g = self.red.coords(out[K.R_Y_END:K.R_Y_END + 12])
-        if not np.all(np.isfinite(g)):
-            return np.full(self.red.n, np.nan), out, K.NON_FINITE
-        return g, out, status
-
-    def __call__(self, u):
-        """(G(u), reductions of the one-period run, status); G is NaN on a failed run."""
-        return self._map(*self.run(self.red.state(u), 0, self.cycles))
-
-    def jacobian(self, u, g0):
-        """Forward-difference D G(u) (n x n), or None when a perturbed run fails."""
-        n = self.red.n
-        eta = self.fd_step
-        states = [self.red.state(u + eta * np.eye(n)[k]) for k in range(n)]
-        one = lambda z: self._kernel(z, 0, self.cycles)  # noqa: E731
-        runs = list(self.pool.map(one, states)) if self.pool is not None else map(one, states)
-        jac = np.empty((n, n))
-        ok = True
-        for k, (status, out) in enumerate(runs):  # counted in column order: deterministic
-            self._count(out)
-            gk, _, st = self._map(status, out)
-            ok = ok and st == K.OK
-            jac[:, k] = (gk - g0) / eta
-        return jac if ok else None
-
-
-@dataclass
-class NewtonResult:
-    """Outcome of one Newton attempt on the reduced period map.
-
-    u, g: the last iterate and G(u); red_last: the reductions of the run u -> G(u) (one
-    orbit period: the recording of a converged orbit). fd_jac, fd_at: the last
-    finite-difference Jacobian and where it was taken (None if none was taken)."""
-
-    converged: bool
-    u: np.ndarray
-    residual: float
-    iterations: int
-    g: np.ndarray | None
-    red_last: np.ndarray | None
-    fd_jac: np.ndarray | None = None
-    fd_at: np.ndarray | None = None
-    reason: str = ""
-
-
-def newton(pmap: PeriodMap, u0: np.ndarray, opts: ShootingOptions,
-           jac0: np.ndarray | None = None) -> NewtonResult:
-    """Damped Newton on F(u) = G(u) - u (trust radius, backtracking, Broyden updates
-    between fresh finite-difference Jacobians). ``jac0``: a reduced monodromy to start
-    from (a neighbour's, in continuation: a chord step); a fresh one is taken when the
-    one in hand does not reduce the residual."""
-    n = pmap.red.n
-    u = np.array(u0, float)
-    g, red_last, st = pmap(u)
-    if st != K.OK:
-        return NewtonResult(False, u, math.inf, 0, None, None,
-                            reason=f"the period map failed at the start ({STATUS_NAMES[st]})")
-    F = g - u
-    rho = float(np.linalg.norm(F))
-    jac = None if jac0 is None else np.array(jac0, float)
-    fresh = False  # is ``jac`` the finite-difference Jacobian at u?
-    fd_jac = fd_at = None
-    it = 0
-    reason = ""
-    while rho > opts.tol:
-        if it >= opts.max_iterations:
-            reason = f"no convergence in {opts.max_iterations} Newton iterations (residual {rho:.3g})"
-            break
-        if jac is None:
-            jac = pmap.jacobian(u, g)
-            if jac is None:
-                reason = "a perturbed period-map run failed"
-                break
-            fd_jac, fd_at, fresh = jac, u.copy(), True
-        it += 1
-        A = jac - np.eye(n)
-        du = np.linalg.lstsq(A, -F, rcond=None)[0]
-        norm = float(np.linalg.norm(du))
-        if norm > opts.trust_radius:
-            du *= opts.trust_radius / norm
-        lam = 1.0
-        accepted = False
-        for _ in range(6):  # backtracking: halve the step until the residual falls
-            ut = u + lam * du
-            gt, rt, stt = pmap(ut)
-            if stt == K.OK:
-                Ft = gt - ut
-                rho_t = float(np.linalg.norm(Ft))
-                if rho_t < (1.0 - 1e-4 * lam) * rho or rho_t <= opts.tol:
-                    accepted = True
-                    break
-            lam *= 0.5
-        if not accepted:
-            if not fresh:
-                jac = None  # the neighbour's or updated Jacobian misled: take a fresh one
-                continue
-            reason = f"the Newton direction does not reduce the residual ({rho:.3g})"
-            break
-        step = lam * du
-        ratio = rho_t / rho
-        dF = Ft - F
-        u, g, F, rho, red_last = ut, gt, Ft, rho_t, rt
-        if rho <= opts.tol:
-            break
-        if ratio < 0.3:
-            # Broyden's rank-one update of A = DG - I keeps the fast convergence cheap
-            jac = A + np.outer(dF - A @ step, step) / float(step @ step) + np.eye(n)
-        else:
-            jac = None
-        fresh = False
-    converged = rho <= opts.tol
-    return NewtonResult(converged, u, rho, it, g, red_last, fd_jac, fd_at,
-                        "" if converged else reason)
-
-
-def floquet(monodromy: np.ndarray) -> tuple[np.ndarray, float]:
-    """(multipliers sorted by decreasing modulus, largest modulus)."""
-    mu = np.linalg.eigvals(monodromy)
-    mu = mu[np.argsort(-np.abs(mu), kind="stable")]
-    return mu, float(np.abs(mu[0])) if mu.size else math.nan
-
 
 # ====================================================================== one point
 @dataclass
@@ -440,7 +179,8 @@ def table_period_cycles(period: float) -> int | None:
 
 def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions, *,
           guesses=(), march_from: np.ndarray | None = None, jac0=None, history: bool = False,
-          accept=None, pool=None, red: Reduction | None = None, period: int = 1) -> Outcome:
+          accept=None, pool=None, space: Reduction | None = None, period: int = 1,
+          red: Reduction | None = None) -> Outcome:
     """Shoot for the periodic steady state of one operating point and record it.
 
     p: kernel parameter vector; table: ``pack.table_arrays`` tuple; base: the static
@@ -450,7 +190,7 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     the first guess only). accept: optional predicate ``accept(NewtonResult, floquet_max)
     -> bool`` (continuation refuses a solution that left the branch); a refused or failed
     attempt moves on to the next guess, then to the fallback. pool: executor for the
-    finite-difference runs (:class:`PeriodMap`). red: the point's :func:`reduction`, when
+    finite-difference runs (:class:`PeriodMap`). space: the point's :func:`reduction`, when
     the caller has it already. period: the period of the guesses' orbit in table periods
     (continuation along a period-k branch starts Newton on the k-period map).
 
@@ -461,46 +201,71 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     (time marching would leave it), and the message says so. After a fallback march only
     a stable orbit is accepted.
     """
-    red_ = reduction(p, base) if red is None else red
-    ncyc = table_period_cycles(table[2])
-    guesses = [np.asarray(g, float) for g in guesses] or [red_.base.copy()]
+    space = space if space is not None else red  # red: the old name of ``space``
+    shot = _Shot(p, table, settings, reduction(p, base) if space is None else space, opts,
+                 history, pool)
+    guesses = [np.asarray(g, float) for g in guesses] or [shot.space.base.copy()]
     march_from = guesses[0] if march_from is None else np.asarray(march_from, float)
-    hist = np.zeros((settings.record_cycles * settings.points_per_cycle, K.N_HIST)) if history else None
-    pm = PeriodMap(p, table, settings, red_, ncyc or 1, opts.fd_step, pool)
-    iterations = 0
-    notes = []
-    best = [math.inf]
-    flipped = []  # unstable period-1 orbits found on the way: (u, (mu, mmax, mono))
-    refused = []  # orbits from the guesses refused by ``accept`` (Outcome.refused)
+    if not shot.space.ok or shot.ncyc is None:
+        shot.notes.append("shooting not possible: " + (shot.space.reason or (
+            f"the mesh table period {table[2]:g} is not a whole number of mesh cycles")))
+    else:
+        found = shot.from_guesses(guesses, jac0, accept, period)
+        if found is not None:
+            return found
+    shot.notes = [x for x in dict.fromkeys(shot.notes) if x]  # unique, in order
+    if not opts.fallback:
+        return shot.failed(march_from)
+    return shot.fallback(march_from)
 
-    def attempt(u0, cycles, jac_start):
+
+class _Shot:
+    """The state of one :func:`solve`: the period map, the Newton iterations and notes of
+    every attempt, the orbits found on the way, the history buffer."""
+
+    def __init__(self, p, table, settings: Settings, space: Reduction, opts: ShootingOptions,
+                 history: bool, pool):
+        self.p, self.table, self.settings, self.space, self.opts = p, table, settings, space, opts
+        self.ncyc = table_period_cycles(table[2])
+        self.hist = (np.zeros((settings.record_cycles * settings.points_per_cycle, K.N_HIST))
+                     if history else None)
+        self.pm = PeriodMap(p, table, settings, space, self.ncyc or 1, opts.fd_step, pool)
+        self.iterations = 0
+        self.notes = []
+        self.best = math.inf
+        self.flipped = []  # unstable period-1 orbits found on the way: (u, (mu, mmax, mono))
+        self.refused = []  # orbits from the guesses refused by ``accept`` (Outcome.refused)
+
+    def attempt(self, u0, cycles, jac_start):
         """Newton, then the Floquet multipliers from a Jacobian at the orbit."""
-        nonlocal iterations
+        pm, opts = self.pm, self.opts
         pm.cycles = cycles
         res = newton(pm, u0, opts, jac_start)
-        iterations += res.iterations
-        best[0] = min(best[0], res.residual)
+        self.iterations += res.iterations
+        self.best = min(self.best, res.residual)
         if not res.converged:
-            notes.append(res.reason)
+            self.notes.append(res.reason)
             return res, None
         mono = res.fd_jac
         if mono is None or np.linalg.norm(res.u - res.fd_at) > opts.floquet_refresh:
             mono = pm.jacobian(res.u, res.g)
         if mono is None:
-            notes.append("a period-map run near the orbit failed (no Floquet multipliers)")
+            self.notes.append("a period-map run near the orbit failed (no Floquet multipliers)")
             return res, None
         mu, mmax = floquet(mono)
         return res, (mu, mmax, mono)
 
-    def finish(res, fl, cycles, marched, message):
+    def finish(self, res, fl, cycles, marched, message) -> Outcome:
+        """The Outcome of a converged orbit, recorded (solve's docstring, "Recording")."""
+        pm, settings, hist = self.pm, self.settings, self.hist
         mu, mmax, mono = fl
-        state = red_.state(res.u)
+        state = self.space.state(res.u)
         orbit = Orbit(state, res.u.copy(), cycles, mu, mono)
         unstable = not mmax < 1.0
         if hist is not None:
             hist[:] = 0.0
             st, rec = pm.run(state, 0, cycles if unstable else settings.record_cycles, hist)
-        elif unstable or not opts.record_window or settings.record_cycles == cycles:
+        elif unstable or not self.opts.record_window or settings.record_cycles == cycles:
             st, rec = K.OK, res.red_last.copy()  # the orbit period that closed Newton
         else:
             st, rec = pm.run(state, 0, settings.record_cycles)
@@ -508,98 +273,112 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
             message = "; ".join(x for x in (message, f"unstable orbit (floquet_max {mmax:.4g}): "
                                             f"recorded over its period of {cycles} cycles") if x)
         _totals(rec, pm)
-        return Outcome(rec, st, True, iterations, res.residual, mmax, bool(mmax < 1.0), orbit,
-                       state, marched, message, hist, pm.runs, refused)
+        return Outcome(rec, st, True, self.iterations, res.residual, mmax, bool(mmax < 1.0),
+                       orbit, state, marched, message, hist, pm.runs, self.refused)
 
-    if not red_.ok or ncyc is None:
-        notes.append("shooting not possible: " + (red_.reason or (
-            f"the mesh table period {table[2]:g} is not a whole number of mesh cycles")))
-    else:
+    def from_guesses(self, guesses, jac0, accept, period: int) -> Outcome | None:
+        """Newton from each guess in turn; the Outcome of the first accepted orbit, or None."""
+        ncyc = self.ncyc
         for z0 in guesses:
             cycles = ncyc * period
-            res, fl = attempt(red_.coords(z0), cycles, jac0)
+            res, fl = self.attempt(self.space.coords(z0), cycles, jac0)
             jac0 = None
             if fl is not None and period > 1:
-                j = least_period(pm, res.u, period, ncyc, opts.tol)
+                j = least_period(self.pm, res.u, period, ncyc, self.opts.tol)
                 if j < period:  # a period-k branch that has merged into a shorter orbit
                     cycles = j * ncyc
-                    res, fl = attempt(res.u, cycles, None)
+                    res, fl = self.attempt(res.u, cycles, None)
             if fl is not None and (accept is None or accept(res, fl[1])):
-                return finish(res, fl, cycles, False, "")
+                return self.finish(res, fl, cycles, False, "")
             if fl is not None:
-                refused.append((res.u.copy(), fl[0], cycles))
+                self.refused.append((res.u.copy(), fl[0], cycles))
             if fl is not None and cycles == ncyc and not fl[1] < 1.0:
-                flipped.append((res.u.copy(), fl))
+                self.flipped.append((res.u.copy(), fl))
             if fl is not None:  # refused by ``accept``
-                notes.append(f"an unstable orbit (floquet_max {fl[1]:.4g}) was refused"
-                             if not fl[1] < 1.0 else "an orbit off the continued branch was refused")
+                self.notes.append(f"an unstable orbit (floquet_max {fl[1]:.4g}) was refused"
+                                  if not fl[1] < 1.0 else "an orbit off the continued branch was refused")
+        return None
 
-    notes = [x for x in dict.fromkeys(notes) if x]  # unique, in order
-    if not opts.fallback:
-        rec = np.full(settings.reduction_size, np.nan)
+    def failed(self, march_from) -> Outcome:
+        """No orbit and no fallback: NaN reductions, the notes as the message."""
+        rec = np.full(self.settings.reduction_size, np.nan)
+        _totals(rec, self.pm)
+        return Outcome(rec, K.NON_FINITE, False, self.iterations, self.best, math.nan, None,
+                       None, march_from, False, "shooting failed: " + "; ".join(self.notes),
+                       self.hist, self.pm.runs, self.refused)
+
+    def fallback(self, march_from) -> Outcome:
+        """Time march from ``march_from``, then polish its end state by Newton (period 1,
+        then the candidate subharmonics); else the marched row."""
+        pm, settings, ncyc = self.pm, self.settings, self.ncyc
+        if self.hist is not None:
+            self.hist[:] = 0.0
+        sampled = march_settings(settings, ncyc)
+        st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, self.hist,
+                         sampled.reduction_size)
+        marched_type = march_response(rec, sampled, st, self.p[K.P_FMESH])
+        rec = rec[:settings.reduction_size].copy()  # the Poincare block only classifies
+        end = rec[K.R_Y_END:K.R_Y_END + 12].copy()
+        marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
+        why = "; ".join(self.notes) or "no orbit"
+        tried = [1]
+        if st == K.OK and self.space.ok and ncyc is not None:
+            res, fl = self.attempt(self.space.coords(end), ncyc, None)
+            # after a march the attractor is near: only a stable orbit is the steady state
+            if fl is not None and fl[1] < 1.0:
+                return self.finish(res, fl, ncyc, True, f"Newton from the first guess failed "
+                                   f"({why}); converged after {marched_note}")
+            if fl is not None:
+                self.flipped.append((res.u.copy(), fl))
+            if self.opts.subharmonic and self.opts.max_period > 1:
+                found = self.subharmonic(end, tried, f"Newton from the first guess failed "
+                                         f"({why}); converged after {marched_note}")
+                if found is not None:
+                    return found
         _totals(rec, pm)
-        return Outcome(rec, K.NON_FINITE, False, iterations, best[0], math.nan, None, None,
-                       march_from, False, "shooting failed: " + "; ".join(notes), hist, pm.runs,
-                       refused)
-    # --- fallback: time march from march_from, then try to polish the end state
-    if hist is not None:
-        hist[:] = 0.0
-    sampled = march_settings(settings, ncyc)
-    st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, hist,
-                     sampled.reduction_size)
-    marched_type = march_response(rec, sampled, st, p[K.P_FMESH])
-    rec = rec[:settings.reduction_size].copy()  # the Poincare block only classifies
-    end = rec[K.R_Y_END:K.R_Y_END + 12].copy()
-    marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
-    why = "; ".join(notes) or "no orbit"
-    tried = [1]
-    if st == K.OK and red_.ok and ncyc is not None:
-        res, fl = attempt(red_.coords(end), ncyc, None)
-        # after a march the attractor is near: only a stable orbit is the steady state
-        if fl is not None and fl[1] < 1.0:
-            return finish(res, fl, ncyc, True, f"Newton from the first guess failed ({why}); "
-                          f"converged after {marched_note}")
-        if fl is not None:
-            flipped.append((res.u.copy(), fl))
+        msg = f"shooting did not converge ({why}); {marched_note} from the starting state"
+        if ncyc is not None:
+            msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
+                    + " cycles found)")
+        if st == K.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
+            marched_type = classify_continued(pm, end, ncyc)
+        return Outcome(rec, st, False, self.iterations, self.best, math.nan, None, None, end,
+                       True, msg, self.hist, pm.runs, self.refused, marched_type)
+
+    def subharmonic(self, end, tried: list, converged_note: str) -> Outcome | None:
+        """Period-k orbits after the march (module docstring, "Fallback"): from the marched
+        end state, or from the unstable period-1 orbit kicked along its flip eigenvector;
+        appends each k tried to ``tried``."""
+        pm, settings, ncyc = self.pm, self.settings, self.ncyc
         origin, kicked = end, ""
-        if opts.subharmonic and opts.max_period > 1:
-            kick = flip_kick(flipped)
-            if kick is not None:  # march again, from the flipped orbit kicked off it
-                stm, outm = pm.run(red_.state(kick), 0, settings.settle_cycles)
-                if stm == K.OK:
-                    origin = outm[K.R_Y_END:K.R_Y_END + 12].copy()
-                    kicked = (f" and {settings.settle_cycles} from the unstable period-1 "
-                              "orbit kicked along its flip eigenvector")
-            for k in candidate_periods(pm, origin, ncyc, opts.max_period):
-                tried.append(k)
-                start, more = origin, kicked
-                for again in (False, True):
-                    res, fl = attempt(red_.coords(start), k * ncyc, None)
-                    # on the k-period map only an orbit of least period k
-                    short = fl is not None and least_period(pm, res.u, k, ncyc, opts.tol) < k
-                    if fl is not None and fl[1] < 1.0 and not short:
-                        return finish(res, fl, k * ncyc, True,
-                                      f"Newton from the first guess failed ({why}); converged "
-                                      f"after {marched_note}{more}; period-{k} (subharmonic) orbit")
-                    if again or not short:
-                        break
-                    # Newton on the k-period map from a subharmonic that has not settled
-                    # yet can fall onto the unstable shorter orbit inside it (its k-period
-                    # map is nearly singular there): march on, then try once more
-                    stm, outm = pm.run(start, 0, settings.settle_cycles)
-                    if stm != K.OK:
-                        break
-                    start = outm[K.R_Y_END:K.R_Y_END + 12].copy()
-                    more += f" and {settings.settle_cycles} more"
-    _totals(rec, pm)
-    msg = f"shooting did not converge ({why}); {marched_note} from the starting state"
-    if ncyc is not None:
-        msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
-                + " cycles found)")
-    if st == K.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
-        marched_type = classify_continued(pm, end, ncyc)
-    return Outcome(rec, st, False, iterations, best[0], math.nan, None, None, end, True, msg,
-                   hist, pm.runs, refused, marched_type)
+        kick = flip_kick(self.flipped)
+        if kick is not None:  # march again, from the flipped orbit kicked off it
+            stm, outm = pm.run(self.space.state(kick), 0, settings.settle_cycles)
+            if stm == K.OK:
+                origin = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+                kicked = (f" and {settings.settle_cycles} from the unstable period-1 "
+                          "orbit kicked along its flip eigenvector")
+        for k in candidate_periods(pm, origin, ncyc, self.opts.max_period):
+            tried.append(k)
+            start, more = origin, kicked
+            for again in (False, True):
+                res, fl = self.attempt(self.space.coords(start), k * ncyc, None)
+                # on the k-period map only an orbit of least period k
+                short = fl is not None and least_period(pm, res.u, k, ncyc, self.opts.tol) < k
+                if fl is not None and fl[1] < 1.0 and not short:
+                    return self.finish(res, fl, k * ncyc, True, f"{converged_note}{more}; "
+                                       f"period-{k} (subharmonic) orbit")
+                if again or not short:
+                    break
+                # Newton on the k-period map from a subharmonic that has not settled
+                # yet can fall onto the unstable shorter orbit inside it (its k-period
+                # map is nearly singular there): march on, then try once more
+                stm, outm = pm.run(start, 0, settings.settle_cycles)
+                if stm != K.OK:
+                    break
+                start = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+                more += f" and {settings.settle_cycles} more"
+        return None
 
 
 #: Poincare samples (excitation periods) the response type of a fallback march's row is
@@ -650,87 +429,6 @@ def march_response(red: np.ndarray, sampled: Settings, status: int, fmesh: float
     label, _ = classify(samples, float(red[K.R_MAX_X] - red[K.R_MIN_X]), float(fmesh), True,
                         sampled.max_period)
     return label
-
-
-def poincare_points(pm: PeriodMap, z0: np.ndarray, ncyc: int, count: int) -> np.ndarray | None:
-    """Reduced coordinates of the states z_0 .. z_count sampled once per table period
-    (``ncyc`` mesh cycles) from z0: ``count`` counted runs of one table period each, or
-    None where a run fails. (Sampling in Python, a run per period, keeps the kernel as it
-    is; the cost is that of ``count`` table periods of marching.)"""
-    pts = [pm.red.coords(z0)]
-    z = np.asarray(z0, float)
-    for _ in range(count):
-        status, out = pm.run(z, 0, ncyc)
-        if status != K.OK:
-            return None
-        z = out[K.R_Y_END:K.R_Y_END + 12].copy()
-        pts.append(pm.red.coords(z))
-    return np.array(pts)
-
-
-def candidate_periods(pm: PeriodMap, z0: np.ndarray, ncyc: int, max_period: int) -> list[int]:
-    """Periods k = 2 .. max_period (table periods) for Newton after a march that ended
-    at z0: the Poincare points z_j (one per table period, :func:`poincare_points`) return
-    to z_0 after k periods closer than PERIOD_RETURN of their spread max_j |z_j - z_0|;
-    by increasing return distance, at most PERIOD_CANDIDATES of them. A period-k
-    response returns after k, 2k, ...: only the smallest of a chain of multiples is
-    kept. Where no period qualifies (a quasi-periodic or chaotic response, or one far
-    from settled), period 2 is tried, as before issue 12 (a Newton attempt on a long
-    map for a response with no period is costly: k-period Jacobians)."""
-    pts = poincare_points(pm, z0, ncyc, max_period)
-    if pts is None:
-        return []
-    d = np.linalg.norm(pts[1:] - pts[0], axis=1)  # d[k-1] = |z_k - z_0|
-    spread = float(d.max())
-    ks = list(range(2, max_period + 1))
-    close = [k for k in ks if d[k - 1] <= PERIOD_RETURN * spread
-             and not any(k % j == 0 and d[j - 1] <= PERIOD_RETURN * spread for j in range(2, k))]
-    if not close:
-        close = [2] if max_period >= 2 else []
-    close.sort(key=lambda k: d[k - 1])
-    return close[:PERIOD_CANDIDATES]
-
-
-#: displacement (energy units) along the flip eigenvector of a period-1 orbit with a
-#: real multiplier below -1, from which the fallback marches again
-FLIP_KICK = 0.3
-
-
-def flip_kick(flipped) -> np.ndarray | None:
-    """The first unstable period-1 orbit in ``flipped`` that lost stability by period
-    doubling (a real multiplier below -1), displaced by FLIP_KICK along the eigenvector
-    of that multiplier, or None. A march from the branch's last orbit leaves such an
-    orbit slowly (by 1.8 % per cycle for System B at 6350 rpm), so after
-    ``settle_cycles`` it is still near it, and Newton on the 2-period map falls back
-    onto it; marching from the kicked state reaches the subharmonic attractor (for B a
-    period-2 orbit far from the period-1 one: the period doubling is subcritical, and
-    Newton from small displacements along the eigenvector returns to the period-1
-    orbit)."""
-    for u, (mu, _, mono) in flipped:
-        w, v = np.linalg.eig(mono)
-        flips = [i for i in range(w.size) if abs(w[i].imag) <= 1e-9 and w[i].real < -1.0]
-        if flips:
-            i = min(flips, key=lambda i: w[i].real)
-            e = np.real(v[:, i])
-            return u + FLIP_KICK * e / np.linalg.norm(e)
-    return None
-
-
-def least_period(pm: PeriodMap, u: np.ndarray, k: int, ncyc: int, tol: float) -> int:
-    """The least period (in table periods) of the fixed point u of the k-period map: the
-    smallest divisor j of k with |G^j(u) - u| <= max(100 tol, 1e-4) (energy units), k
-    where none is. One counted run per proper divisor."""
-    cycles = pm.cycles
-    try:
-        for j in range(1, k):
-            if k % j == 0:
-                pm.cycles = j * ncyc
-                g, _, st = pm(u)
-                if st == K.OK and float(np.linalg.norm(g - u)) <= max(100.0 * tol, 1e-4):
-                    return j
-    finally:
-        pm.cycles = cycles
-    return k
 
 
 def response_type(out: "Outcome", table_cycles: int | None) -> str:
