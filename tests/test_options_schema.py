@@ -113,3 +113,50 @@ def test_loading_every_sweep_file_imports_no_numba():
     assert out.returncode == 0, out.stderr
     n, bad = out.stdout.split(" ", 1)
     assert int(n) >= 8 and bad.strip() == "[]", out.stdout
+
+
+def _imports(module: str) -> set[str]:
+    """The dytem_fast modules (and numba) that ``module`` imports, anywhere in the file
+    (imports inside functions too), as dotted names."""
+    import ast
+
+    path = ROOT / "dytem_fast" / (module.replace(".", "/") + ".py")
+    package = ("dytem_fast." + module).rsplit(".", 1)[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            base = package
+            for _ in range(node.level - 1):
+                base = base.rsplit(".", 1)[0]
+            mod = (f"{base}.{node.module}" if node.module else base) if node.level else node.module
+            found.add(mod)
+            found.update(f"{mod}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+    return found
+
+
+@pytest.mark.parametrize("module, forbidden", [
+    ("options", ("numba", "dytem_fast.kernel", "dytem_fast.shooting", "dytem_fast.sweeper")),
+    ("schema", ("numba", "dytem_fast.kernel", "pandas")),
+    ("config", ("numba", "dytem_fast.kernel", "dytem_fast.shooting", "dytem_fast.continuation",
+                "dytem_fast.runup", "dytem_fast.sweeper")),
+    ("system_file", ("numba", "dytem_fast.kernel", "dytem_fast.config")),
+    ("modes", ("dytem_fast.kernel", "dytem_fast.shooting")),
+    ("simulation", ("dytem_fast.shooting", "dytem_fast.plots", "dytem_fast.api",
+                    "dytem_fast.sweeper", "dytem_fast.continuation")),
+    ("periodmap", ("dytem_fast.shooting", "dytem_fast.plots", "dytem_fast.api",
+                   "dytem_fast.sweeper", "dytem_fast.continuation")),
+    ("shooting", ("dytem_fast.plots", "dytem_fast.api", "dytem_fast.sweeper",
+                  "dytem_fast.continuation")),
+    ("summary", ("dytem_fast.plots",)),
+])
+def test_imports_go_down(module, forbidden):
+    bad = sorted(m for m in _imports(module) if m.startswith(forbidden))
+    assert not bad, f"{module} imports {bad}"
+
+
+def test_import_scanner_sees_imports_inside_functions():
+    assert "dytem_fast.shooting.simulate_shooting" in _imports("api")
+    assert "dytem_fast.system.OVERRIDES" in _imports("config")  # inside load_sweep's helpers
+    assert len(options.RUN_SETTINGS) == 17  # README "Options, names and the two entry points"
