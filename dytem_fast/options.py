@@ -45,6 +45,7 @@ MAX_STEPS_LIMIT = 10**12
 
 # --------------------------------------------------------------------- the rules
 def one_of(allowed) -> Callable:
+    """A name among ``allowed``."""
     def check(key, val):
         if val not in allowed:
             raise ValidationError(key, val, f"must be one of {', '.join(allowed)}")
@@ -69,6 +70,7 @@ def at_least(lo: int, hi: int | None = None, why: str = "") -> Callable:
 
 
 def from_to(lo: int, hi: int) -> Callable:
+    """A whole number from lo to hi."""
     shown = f"{hi:.0e}" if hi >= 10**9 else str(hi)  # max_steps: 1e+12
 
     def check(key, val):
@@ -79,6 +81,7 @@ def from_to(lo: int, hi: int) -> Callable:
 
 
 def optional(inner: Callable) -> Callable:
+    """None (the automatic value) or a value that ``inner`` accepts."""
     def check(key, val):
         if val is not None:
             inner(key, val)
@@ -206,10 +209,9 @@ class _SettingsSizes:
 def _dataclass(name: str, table: tuple, doc: str, check, bases=()) -> type:
     """A frozen dataclass with one field per option of ``table``, checked on creation."""
     fields = [(o.name, o.type | None if o.default is None else o.type, o.default) for o in table]
-    cls = dataclasses.make_dataclass(name, fields, bases=bases, frozen=True,
-                                     namespace={"__post_init__": check, "__doc__": doc,
-                                                "__module__": __name__})
-    return cls
+    return dataclasses.make_dataclass(name, fields, bases=bases, frozen=True,
+                                      namespace={"__post_init__": check, "__doc__": doc,
+                                                 "__module__": __name__})
 
 
 Settings = _dataclass("Settings", RUN_SETTINGS, "Run settings of one operating point "
@@ -227,11 +229,14 @@ SHOOTING_MAX_PERIOD = 8
 
 
 def _shooting_check(lo=None):
+    """A shooting option's rule (a finite number > 0, or a whole number >= lo); errors name
+    the key ``shooting.<name>``."""
+    inner = positive() if lo is None else at_least(lo)
+
     def check(key, val):
-        inner = positive() if lo is None else at_least(lo)
         try:
             inner(key, val)
-        except ValidationError as exc:  # "must be a whole number >= 1", as before
+        except ValidationError as exc:
             raise ValidationError(f"shooting.{key}", val, exc.rule) from None
     return check
 

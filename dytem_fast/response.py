@@ -100,17 +100,17 @@ def poincare_samples(red: np.ndarray, settings) -> np.ndarray:
     the last ``poincare`` of each point's recording window (NaN where the window had
     fewer, or the row none): DTE (m), DTE rate (m/s), mesh force (N), pinion shaft torque
     (N m; NaN for DYTE)."""
-    from .kernel import dopri5 as K
+    from .kernel import dopri5 as kernel
 
     red = np.atleast_2d(red)
     n, m = red.shape[0], settings.poincare
-    out = np.full((n, m, K.PC_VALUES), np.nan)
+    out = np.full((n, m, kernel.PC_VALUES), np.nan)
     block = settings.poincare_block
     if m == 0 or block == 0 or red.shape[1] < settings.reduction_size:
         return out
     start = settings.reduction_size - block
-    cap = (block - K.PC_HEAD) // K.PC_VALUES
-    ring = red[:, start + K.PC_HEAD:start + K.PC_HEAD + cap * K.PC_VALUES].reshape(n, cap, K.PC_VALUES)
+    cap = (block - kernel.PC_HEAD) // kernel.PC_VALUES
+    ring = red[:, start + kernel.PC_HEAD:start + kernel.PC_HEAD + cap * kernel.PC_VALUES].reshape(n, cap, kernel.PC_VALUES)
     count = np.nan_to_num(red[:, start], nan=0.0).astype(np.int64)
     for i in range(n):
         c = int(count[i])

@@ -97,6 +97,12 @@ run failed), from Poincare samples of its recording window, or of a continuation
 march by MARCH_POINCARE periods where the window is shorter (:func:`classify_continued`:
 not counted, nothing else of the row comes from it).
 
+**Where it lives.** The numerics (reduced space, period map, Newton, Floquet multipliers,
+the period-k helpers) are in :mod:`dytem_fast.periodmap`; this module solves one operating
+point (:func:`solve`, whose :class:`Outcome` continuation also reads) and turns it into the
+one result type of an operating point, :class:`dytem_fast.simulation.Response`
+(:func:`simulate_shooting`).
+
 Everything here is plain Python around the kernel; the kernel itself never raises
 (status codes), and a failing run makes Newton back off or fall back, never raise.
 """
@@ -109,7 +115,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernel import dopri5 as K
+from .kernel import dopri5 as kernel
 from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
 from .options import Settings
 from .schema import STATUS_MESSAGES, STATUS_NAMES
@@ -227,7 +233,7 @@ class _Shot:
                  history: bool, pool):
         self.p, self.table, self.settings, self.space, self.opts = p, table, settings, space, opts
         self.ncyc = table_period_cycles(table[2])
-        self.hist = (np.zeros((settings.record_cycles * settings.points_per_cycle, K.N_HIST))
+        self.hist = (np.zeros((settings.record_cycles * settings.points_per_cycle, kernel.N_HIST))
                      if history else None)
         self.pm = PeriodMap(p, table, settings, space, self.ncyc or 1, opts.fd_step, pool)
         self.iterations = 0
@@ -266,7 +272,7 @@ class _Shot:
             hist[:] = 0.0
             st, rec = pm.run(state, 0, cycles if unstable else settings.record_cycles, hist)
         elif unstable or not self.opts.record_window or settings.record_cycles == cycles:
-            st, rec = K.OK, res.red_last.copy()  # the orbit period that closed Newton
+            st, rec = kernel.OK, res.red_last.copy()  # the orbit period that closed Newton
         else:
             st, rec = pm.run(state, 0, settings.record_cycles)
         if unstable:
@@ -303,7 +309,7 @@ class _Shot:
         """No orbit and no fallback: NaN reductions, the notes as the message."""
         rec = np.full(self.settings.reduction_size, np.nan)
         _totals(rec, self.pm)
-        return Outcome(rec, K.NON_FINITE, False, self.iterations, self.best, math.nan, None,
+        return Outcome(rec, kernel.NON_FINITE, False, self.iterations, self.best, math.nan, None,
                        None, march_from, False, "shooting failed: " + "; ".join(self.notes),
                        self.hist, self.pm.runs, self.refused)
 
@@ -316,13 +322,13 @@ class _Shot:
         sampled = march_settings(settings, ncyc)
         st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, self.hist,
                          sampled.reduction_size)
-        marched_type = march_response(rec, sampled, st, self.p[K.P_FMESH])
+        marched_type = march_response(rec, sampled, st, self.p[kernel.P_FMESH])
         rec = rec[:settings.reduction_size].copy()  # the Poincare block only classifies
-        end = rec[K.R_Y_END:K.R_Y_END + 12].copy()
+        end = rec[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
         marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
         why = "; ".join(self.notes) or "no orbit"
         tried = [1]
-        if st == K.OK and self.space.ok and ncyc is not None:
+        if st == kernel.OK and self.space.ok and ncyc is not None:
             res, fl = self.attempt(self.space.coords(end), ncyc, None)
             # after a march the attractor is near: only a stable orbit is the steady state
             if fl is not None and fl[1] < 1.0:
@@ -340,7 +346,7 @@ class _Shot:
         if ncyc is not None:
             msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
                     + " cycles found)")
-        if st == K.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
+        if st == kernel.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
             marched_type = classify_continued(pm, end, ncyc)
         return Outcome(rec, st, False, self.iterations, self.best, math.nan, None, None, end,
                        True, msg, self.hist, pm.runs, self.refused, marched_type)
@@ -354,8 +360,8 @@ class _Shot:
         kick = flip_kick(self.flipped)
         if kick is not None:  # march again, from the flipped orbit kicked off it
             stm, outm = pm.run(self.space.state(kick), 0, settings.settle_cycles)
-            if stm == K.OK:
-                origin = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+            if stm == kernel.OK:
+                origin = outm[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
                 kicked = (f" and {settings.settle_cycles} from the unstable period-1 "
                           "orbit kicked along its flip eigenvector")
         for k in candidate_periods(pm, origin, ncyc, self.opts.max_period):
@@ -374,9 +380,9 @@ class _Shot:
                 # yet can fall onto the unstable shorter orbit inside it (its k-period
                 # map is nearly singular there): march on, then try once more
                 stm, outm = pm.run(start, 0, settings.settle_cycles)
-                if stm != K.OK:
+                if stm != kernel.OK:
                     break
-                start = outm[K.R_Y_END:K.R_Y_END + 12].copy()
+                start = outm[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
                 more += f" and {settings.settle_cycles} more"
         return None
 
@@ -410,7 +416,7 @@ def classify_continued(pm: PeriodMap, z_end: np.ndarray, ncyc: int | None) -> st
     sampled = dataclasses.replace(pm.s, record_cycles=max(pm.s.record_cycles, n),
                                   poincare=MARCH_POINCARE)
     status, red = pm._kernel(np.asarray(z_end, float), 0, n, None, sampled.reduction_size)
-    return march_response(red, sampled, status, pm.p[K.P_FMESH])
+    return march_response(red, sampled, status, pm.p[kernel.P_FMESH])
 
 
 def march_response(red: np.ndarray, sampled: Settings, status: int, fmesh: float) -> str:
@@ -421,12 +427,12 @@ def march_response(red: np.ndarray, sampled: Settings, status: int, fmesh: float
     four excitation periods (nothing shows the response stationary)."""
     from .response import classify, poincare_samples
 
-    if status != K.OK:
+    if status != kernel.OK:
         return "failed"
     if sampled.poincare == 0:
         return "unsettled"
     samples = poincare_samples(red[None, :], sampled)[0]
-    label, _ = classify(samples, float(red[K.R_MAX_X] - red[K.R_MIN_X]), float(fmesh), True,
+    label, _ = classify(samples, float(red[kernel.R_MAX_X] - red[kernel.R_MIN_X]), float(fmesh), True,
                         sampled.max_period)
     return label
 
@@ -445,11 +451,11 @@ def response_type(out: "Outcome", table_cycles: int | None) -> str:
 
 def _totals(rec: np.ndarray, pm: PeriodMap) -> None:
     """Counters of the recording row = totals over every kernel run of the point."""
-    rec[K.R_STEPS] = pm.steps
-    rec[K.R_REJECTED] = pm.rejected
-    rec[K.R_NFEV] = pm.nfev
-    rec[K.R_EVENTS] = pm.events
-    rec[K.R_MAX_ERR] = pm.max_err
+    rec[kernel.R_STEPS] = pm.steps
+    rec[kernel.R_REJECTED] = pm.rejected
+    rec[kernel.R_NFEV] = pm.nfev
+    rec[kernel.R_EVENTS] = pm.events
+    rec[kernel.R_MAX_ERR] = pm.max_err
 
 
 # ====================================================================== simulate()
@@ -487,7 +493,7 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     kept = None
     if history:
         n_rec = settings.record_cycles * settings.points_per_cycle
-        rows = int(min(n_rec, out.red[K.R_N])) if np.isfinite(out.red[K.R_N]) else 0
+        rows = int(min(n_rec, out.red[kernel.R_N])) if np.isfinite(out.red[kernel.R_N]) else 0
         kept = out.history[:rows]  # Response.history builds the table on first access
     resp = Response(system, rpm, settings, metrics, kept)
     resp.orbit = out.orbit
