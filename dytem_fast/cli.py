@@ -9,7 +9,6 @@ stderr and exits with code 2, without a traceback.
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
 import os
 import sys
@@ -20,6 +19,9 @@ from typing import Optional
 import typer
 
 from . import __version__
+from . import cli_inspect, cli_results
+from .cli_common import (EXIT_BUG, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED,  # noqa: F401
+                         EXIT_OK, fmt as _fmt, guard as _guard, os_error_line)
 from .errors import printable
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
@@ -39,139 +41,10 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
     pass
 
 
-#: exit codes (README, "What is guaranteed")
-EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
-
-
-def os_error_line(exc: OSError) -> str:
-    """One line for an OS error: the path(s) and the system's reason."""
-    where = exc.filename if exc.filename is not None else ""
-    if exc.filename2 is not None:
-        where = f"{where} -> {exc.filename2}"
-    reason = exc.strerror or str(exc)
-    return printable(f"{where}: {reason}" if where else reason)
-
-
-def _guard(func):
-    """Every failure is one ``error:`` line on stderr: bad input (ValidationError), an OS
-    error (permissions, read-only or full file system, bad names) or a decode error exit
-    2, Ctrl-C 130; anything else is a bug of dytem_fast: one line and exit 3
-    (``DYTEM_TRACEBACK=1`` shows the traceback)."""
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        import warnings
-
-        from .errors import ValidationError
-
-        def one_line(message, category, filename, lineno, file=None, line=None):
-            typer.echo(printable(f"warning: {message}"), err=True)
-
-        try:
-            with warnings.catch_warnings():
-                warnings.showwarning = one_line  # plausibility warnings: one line each
-                return func(*args, **kwargs)
-        except typer.Exit:
-            raise
-        except ValidationError as exc:
-            typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(EXIT_INPUT)
-        except KeyboardInterrupt:
-            typer.echo("interrupted", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED)
-        except OSError as exc:
-            typer.echo(f"error: {os_error_line(exc)}", err=True)
-            raise typer.Exit(EXIT_INPUT)
-        except (UnicodeError, MemoryError) as exc:
-            typer.echo(printable(f"error: {type(exc).__name__}: {exc}"), err=True)
-            raise typer.Exit(EXIT_INPUT)
-        except Exception as exc:
-            if os.environ.get("DYTEM_TRACEBACK"):
-                raise
-            typer.echo(printable(f"error: internal error ({type(exc).__name__}: {exc}); please "
-                                 "report it (DYTEM_TRACEBACK=1 shows the traceback)"), err=True)
-            raise typer.Exit(EXIT_BUG)
-
-    return wrapper
-
-
-def _fmt(value, unit: str) -> str:
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, float):
-        return f"{value:.6g}" + ("" if unit in ("-", "") else f" {unit}")
-    return str(value)
-
-
-# ----------------------------------------------------------------------- modes
-@app.command()
-@_guard
-def modes(system: str = typer.Argument(..., help="Preset name (ozguven1991-A .. -E) or system TOML file.")):
-    """Natural frequencies (rad/s, Hz) and the pinion speeds at which the mesh frequency
-    z1*n/60 equals each one, and at which it equals half of it (the subharmonic
-    resonance, where the second mesh harmonic meets the mode)."""
-    import numpy as np
-
-    from .config import load_system
-    from .modes import modes as modal, resonance_speeds
-
-    sys_ = load_system(system)
-    omega, shapes = modal(sys_)
-    n_mesh, n_half = resonance_speeds(sys_, omega)
-    typer.echo(f"{printable(sys_.name or system)}: mean mesh stiffness {sys_.mesh.mean_stiffness:.6g} N/m, "
-               f"z1 = {sys_.teeth_pinion}")
-    typer.echo(f"{'mode':>4} {'omega (rad/s)':>14} {'f (Hz)':>11} {'n: f_mesh=f (rpm)':>18} "
-               f"{'n: f_mesh=f/2 (rpm)':>20}  largest participation")
-    from .modes import DOF_NAMES
-
-    from .modes import matrices
-
-    sqrt_m = np.sqrt(np.diag(matrices(sys_)[0]))
-    for i, w in enumerate(omega):
-        dof = DOF_NAMES[int(np.argmax(np.abs(shapes[:, i]) * sqrt_m))]  # kinetic-energy share
-        if w < 1e-6 * omega[-1]:
-            typer.echo(f"{i + 1:>4} {0.0:>14.1f} {0.0:>11.2f} {'-':>18} {'-':>20}  rigid-body rotation")
-            continue
-        typer.echo(f"{i + 1:>4} {w:>14.1f} {w / 2 / np.pi:>11.2f} {n_mesh[i]:>18.0f} {n_half[i]:>20.0f}  {dof}")
-    from .modes import modal_damping
-
-    w_d, zeta = modal_damping(sys_)
-    typer.echo("damping ratios (damped modes, state-space eigenvalues): " + ", ".join(
-        f"{w:.1f} rad/s {100 * z:.3g} %" for w, z in zip(w_d, zeta)))
-    from .iso6336 import iso_view
-
-    view = iso_view(sys_)
-    if view is not None:
-        typer.echo(f"ISO 6336-1 (gear pair alone): n_E1 = {view.n_E1:.0f} rpm from c_gamma_alpha = "
-                   f"{view.stiffness.c_gamma_alpha:.4g} N/(mm.um) and m_red = {view.reduced_mass:.4g} kg/mm")
-
-
-# ------------------------------------------------------------------------ init
-@app.command()
-@_guard
-def init(name: str = typer.Argument(..., help="Name of the new study: writes NAME.toml and NAME_sweep.toml."),
-         directory: Path = typer.Option(Path("."), "--dir", help="Folder to write into.")):
-    """Write a starter system file (every key, commented, with units: a 30/45 pair on
-    its own shafts and bearings) and a sweep file that runs it; edit, then `dytem sweep`."""
-    from importlib.resources import files
-
-    from .errors import ValidationError
-
-    stem = Path(name).name
-    if not stem or stem != name or stem.endswith(".toml"):
-        raise ValidationError("NAME", name, "must be a plain name without folders or .toml (use --dir)")
-    if not directory.is_dir():
-        raise ValidationError("--dir", str(directory), "is not a folder")
-    system_file, sweep_file = directory / f"{stem}.toml", directory / f"{stem}_sweep.toml"
-    for path in (system_file, sweep_file):
-        if path.exists():
-            raise ValidationError("NAME", name, f"{path} exists; choose another name (nothing written)")
-    templates = files("dytem_fast") / "templates"
-    system_file.write_text(templates.joinpath("system.toml").read_text())
-    sweep_text = templates.joinpath("sweep.toml").read_text()
-    sweep_file.write_text(sweep_text.replace("SYSTEM_NAME", stem).replace("SYSTEM_FILE", system_file.name))
-    typer.echo(f"wrote {system_file} and {sweep_file}; next: dytem mesh {system_file}, "
-               f"dytem sweep {sweep_file}")
+# the commands on one system and on results files live in cli_inspect and cli_results;
+# registered in the order of ``dytem --help``
+app.command()(_guard(cli_inspect.modes))
+app.command()(_guard(cli_inspect.init))
 
 
 # ------------------------------------------------------------------------- run
@@ -196,8 +69,10 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
     """Simulate one operating point and print its metrics."""
     from .config import load_system
     from .errors import ValidationError
-    from .kernel.pack import METRIC_UNITS, Settings, check_rpm, order_units
-    from .simulation import HISTORY_UNITS, simulate
+    from .api import simulate
+    from .kernel.pack import check_rpm, order_units
+    from .options import Settings
+    from .schema import HISTORY_UNITS, METRIC_UNITS
 
     if output is not None and output.suffix not in (".parquet", ".csv"):  # before the run
         raise ValidationError("output", str(output), "the history is written as a .parquet or .csv file")
@@ -237,9 +112,9 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
             write_results(hist, output, settings={"system": sys_.name, "rpm": rpm})
         typer.echo(f"history: {output} ({len(hist)} rows)")
     if plot is not None:
-        from .plots import provenance, save_figure
+        from .plots import plot_history, provenance, save_figure
 
-        save_figure(resp.plot(x=plot_x), plot, provenance(system=system, rpm=f"{rpm:g}"))
+        save_figure(plot_history(resp, x=plot_x), plot, provenance(system=system, rpm=f"{rpm:g}"))
         typer.echo(f"figure: {plot}")
     if not resp.ok:
         raise typer.Exit(1)
@@ -472,263 +347,11 @@ def _tls_security(scheduler, ca_file, cert, key):
             "tls_client_key": str(key) if key is not None else None}
 
 
-# ----------------------------------------------------------------------- verify
-@app.command()
-@_guard
-def verify(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`.")):
-    """Check a results file or dataset: every part's bytes against the manifest, the data
-    against their checksums, the column statistics against the data, every grid row
-    once and in order. Exit 0 when all is well, 1 when something is wrong (each problem
-    on its own line)."""
-    from .store import verify as check
-
-    problems = check(results)
-    if problems:
-        for line in problems:
-            typer.echo(printable(f"{results}: {line}"))
-        typer.echo(printable(f"{results}: {len(problems)} problem{'s' if len(problems) > 1 else ''}; "
-                             "`dytem sweep SWEEP --resume` repairs an output of that sweep"), err=True)
-        raise typer.Exit(EXIT_FAILED)
-    from .results import read_metadata
-
-    meta = read_metadata(results)
-    typer.echo(printable(f"{results}: ok ({meta.get('points', '?')} points, {meta.get('chunks', 1)} "
-                         "part checksums and the data checksum match)"))
-
-
-# ------------------------------------------------------------------------ mesh
-@app.command()
-@_guard
-def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or gear TOML ([gears] table and static_load)."),
-         output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the table (.parquet or .csv)."),
-         plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure of stiffness, STE, load share and root stress."),
-         report: Optional[Path] = typer.Option(None, "--report", help="Write the stiffness comparison with ISO 6336-1 and the single-pair stiffness curve (.json)."),
-         force: bool = typer.Option(False, "--force", help="Replace existing -o, --plot or --report files that dytem_fast did not write.")):
-    """The mesh excitation: gear geometry summary, mean stiffness, STE peak-to-peak, and the
-    potential-energy stiffness beside ISO 6336-1 method B (c'_th, c', c_gamma_alpha)."""
-    import numpy as np
-
-    from .config import load_mesh_and_system
-    from .iso6336 import mesh_report
-
-    from . import ownership as own
-
-    own.check_replaceable(output, "output", "a mesh table", own.is_own_mesh_table, force)
-    if output is not None and output.suffix == ".csv":
-        own.check_replaceable(output.with_name(output.stem + "_engagement.csv"), "output",
-                              "an engagement table", own.is_own_engagement_csv, force)
-    own.check_figure_output(plot, "--plot", force)
-    own.check_replaceable(report, "--report", "a stiffness report", own.is_own_report, force)
-    table, system = load_mesh_and_system(source)
-    if table.rebuild is not None and table.rebuild[0] == "from_geometry":
-        pair = table.rebuild[1]["pair"]
-        typer.echo("gear geometry (SI units, path points A-E from the pinion's tangent point T1):")
-        for key, val in pair.summary().items():
-            name, unit = key.rsplit(" ", 1)
-            typer.echo(f"  {name:<32} {val:.6g} {unit.strip('[]')}")
-        mods = table.rebuild[1].get("modifications")
-        if mods is not None:
-            typer.echo(f"  modifications: {mods}")
-    typer.echo(f"mesh table: {table.source}, {table.samples} samples over {table.period:g} mesh cycle(s), "
-               f"{table.interpolation} interpolation")
-    typer.echo(f"  contact ratio               {table.contact_ratio:.6g}")
-    typer.echo(f"  static load W0              {table.static_load:.6g} N")
-    typer.echo(f"  mean mesh stiffness         {table.mean_stiffness:.6g} N/m")
-    typer.echo(f"  1 / mean compliance         {table.mean_compliance_stiffness:.6g} N/m")
-    typer.echo(f"  stiffness min / max         {table.mesh_stiffness.min():.6g} / {table.mesh_stiffness.max():.6g} N/m")
-    typer.echo(f"  STE peak-to-peak            {np.ptp(table.static_te):.6g} m")
-    rep = mesh_report(table, system)
-    if rep is not None:
-        _print_iso(rep)
-    if report is not None:
-        import json
-
-        if report.suffix != ".json":
-            from .errors import ValidationError
-
-            raise ValidationError("--report", str(report), "the report is written as a .json file")
-        if rep is None:
-            from .errors import ValidationError
-
-            raise ValidationError("--report", str(report), "needs a mesh computed from gear geometry ([gears])")
-        report.write_text(json.dumps(rep, indent=1))
-        typer.echo(f"report: {report}")
-    if output is not None:
-        table.write(output)
-        typer.echo(f"table: {output}")
-    if plot is not None:
-        from .plots import plot_mesh, provenance, save_figure
-
-        save_figure(plot_mesh(table, title=f"Mesh excitation of {source}: {table.source}"), plot,
-                    provenance(system=source))
-        typer.echo(f"figure: {plot}")
-
-
-def _print_iso(rep: dict) -> None:
-    """The stiffness block of `dytem mesh`: potential energy beside ISO 6336-1 method B."""
-    typer.echo(f"stiffness (potential energy) beside ISO 6336-1:2006 method B, material E1 = "
-               f"{rep['youngs_modulus1 [Pa]']:.6g} Pa, E2 = {rep['youngs_modulus2 [Pa]']:.6g} Pa, "
-               f"nu = {rep['poisson1 [-]']:g} / {rep['poisson2 [-]']:g}, face width {rep['face_width [m]']:.6g} m:")
-    rows = [("single-pair stiffness max", rep["single_pair_max [N/m]"], "N/m"),
-            ("  per face width", rep["single_pair_max_per_width [N/(mm.um)]"], "N/(mm.um)"),
-            ("mean mesh stiffness per face width", rep["mean_mesh_stiffness_per_width [N/(mm.um)]"], "N/(mm.um)"),
-            ("ISO c'_th (steel)", rep["iso_c_th [N/(mm.um)]"], "N/(mm.um)"),
-            ("ISO c'", rep["iso_c_single [N/(mm.um)]"], "N/(mm.um)"),
-            ("ISO c_gamma_alpha", rep["iso_c_gamma_alpha [N/(mm.um)]"], "N/(mm.um)"),
-            ("  C_M, C_R, C_B", f"{rep['iso_C_M [-]']:g}, {rep['iso_C_R [-]']:.6g}, {rep['iso_C_B [-]']:.6g}", ""),
-            ("  line load F_t K_A / b", rep["iso_line_load [N/mm]"], "N/mm"),
-            ("  load factor (< 100 N/mm)", rep["iso_load_factor [-]"], "-"),
-            ("  material factor E/E_st", rep["iso_material_factor E/E_st [-]"], "-"),
-            ("  contact ratio eps_alpha", rep["iso_contact_ratio [-]"], "-"),
-            ("mean / (c_gamma_alpha / C_M) - 1", rep["mean / (c_gamma_alpha / C_M) - 1 [-]"], "-"),
-            ("mean / c_gamma_alpha - 1", rep["mean / c_gamma_alpha - 1 [-]"], "-")]
-    if "iso_n_E1 [rev/min]" in rep:
-        rows += [("ISO m_red", rep["iso_m_red [kg/mm]"], "kg/mm"),
-                 ("ISO resonance speed n_E1", rep["iso_n_E1 [rev/min]"], "rev/min")]
-    for label, val, unit in rows:
-        typer.echo(f"  {label:<34} {val if isinstance(val, str) else _fmt(float(val), unit)}")
-
-
-# ------------------------------------------------------------------------ plot
-@app.command()
-@_guard
-def plot(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`."),
-         output: Optional[Path] = typer.Option(None, "-o", "--output", help="Figure file (.png, .pdf, .svg); default beside the results."),
-         title: Optional[str] = typer.Option(None, help="Figure title."),
-         x: str = typer.Option("rpm", "--x", help="Speed axis: rpm (pinion speed) or resonance_ratio (ISO 6336-1 N = n1/n_E1)."),
-         kv: bool = typer.Option(True, "--kv/--no-kv", help="Draw the ISO 6336-1 method B K_v beside the simulated factors."),
-         iso_axis: bool = typer.Option(True, "--iso-axis/--no-iso-axis", help="The ISO 6336-1 resonance ratio n1/n_E1 as a second speed axis (where the results have one n_E1)."),
-         kind: str = typer.Option("auto", "--kind", help="auto, factors, heatmap, branches, orders (order amplitudes against speed), waterfall (order spectrum of each speed) or bifurcation (Poincaré samples against speed, coloured by response type)."),
-         signal: str = typer.Option("dte", "--signal", help="Orders, waterfall and bifurcation: dte (µm) or force (mesh force)."),
-         orders: Optional[str] = typer.Option(None, "--orders", help="Orders: the mesh orders drawn, e.g. 0.5,1,2,3 (default)."),
-         critical: Optional[str] = typer.Option(None, "--critical", help="Preset or system file: mark its Campbell critical speeds (orders 1, 2, 3; modes with >= 5 % mesh energy)."),
-         force: bool = typer.Option(False, "--force", help="Replace an existing figure file that dytem_fast did not write.")):
-    """Dynamic factor against pinion speed (pinion and gear panels) with the ISO 6336-1
-    K_v of the same points, heat maps for a speed x parameter sweep, the branches of a
-    continuation sweep, or the DTE / mesh-force order amplitudes (--kind)."""
-    from .plots import plot_results
-    from .results import read_results
-
-    from .ownership import check_figure_output
-
-    out = output or results.with_suffix(".png")
-    check_figure_output(out, "output", force)
-    df = _sweep_table(read_results(results), results)
-    crossings = None
-    if critical is not None:
-        from .campbell import campbell
-        from .config import load_system
-
-        rpm = df["rpm"].to_numpy(float)
-        crossings = campbell(load_system(critical), _orders(orders) or (1.0, 2.0, 3.0),
-                             (0.0, float(rpm.max()))).crossings
-    plot_results(df, out, title=title, x=x, kv=kv, kind=kind, signal=signal,
-                 orders=_orders(orders), critical=crossings, iso_axis=iso_axis)
-    typer.echo(f"figure: {out}")
-
-
-def _orders(text: str | None):
-    """'0.5,1,2' -> (0.5, 1.0, 2.0); None stays None."""
-    from .errors import ValidationError
-
-    if text is None:
-        return None
-    try:
-        vals = tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise ValidationError("--orders", text, "must be numbers separated by commas, e.g. 1,2,3") from None
-    if not vals:
-        raise ValidationError("--orders", text, "must name at least one order")
-    return vals
-
-
-#: the columns `dytem plot` and `dytem peaks` read from a sweep's table
-SWEEP_COLUMNS = ("system", "rpm", "df_pinion", "df_gear")
-
-
-def _sweep_table(df, path: Path):
-    """The table of a sweep, or one error line (a history of `dytem run -o`, a mesh
-    table or another Parquet file: it used to end in a KeyError, exit 3)."""
-    from .errors import ValidationError
-
-    missing = [c for c in SWEEP_COLUMNS if c not in df.columns]
-    if missing:
-        raise ValidationError("results", str(path), f"is not the table of a dytem sweep (no column "
-                              f"{', '.join(missing)})")
-    return df
-
-
-# -------------------------------------------------------------------- campbell
-@app.command()
-@_guard
-def campbell(system: str = typer.Argument(..., help="Preset name or system TOML file."),
-             orders: str = typer.Option("1,2,3", "--orders", help="Mesh orders, e.g. 0.5,1,2,3."),
-             rpm_min: float = typer.Option(0.0, help="Lowest pinion speed (rev/min)."),
-             rpm_max: Optional[float] = typer.Option(None, help="Highest pinion speed (rev/min); default 1.25 x the order-1 critical speed of the mesh mode."),
-             plot: Optional[Path] = typer.Option(None, "--plot", help="Write the Campbell diagram (.png, .pdf, .svg)."),
-             output: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the crossings (.csv)."),
-             force: bool = typer.Option(False, "--force", help="Replace an existing --plot file that dytem_fast did not write.")):
-    """Campbell (interference) diagram: the natural frequencies (at the mean mesh
-    stiffness, and the band between single- and double-contact stiffness) against pinion
-    speed, the mesh-order lines, and their crossings listed as critical speeds."""
-    from .campbell import campbell as compute, contact_stiffness
-    from .config import load_system
-    from .errors import ValidationError
-
-    from .ownership import check_figure_output
-
-    check_figure_output(plot, "--plot", force)
-    sys_ = load_system(system)
-    c = compute(sys_, _orders(orders), None if rpm_max is None else (rpm_min, rpm_max))
-    k_lo, k_mean, k_hi = contact_stiffness(sys_)
-    typer.echo(f"{sys_.name or system}: z1 = {sys_.teeth_pinion}, mesh stiffness {k_lo:.4g} "
-               f"(single contact) / {k_mean:.4g} (mean) / {k_hi:.4g} (double contact) N/m; "
-               f"speeds {c.rpm_range[0]:g}-{c.rpm_range[1]:.0f} rpm")
-    typer.echo(f"{'order':>5} {'mode':>4} {'f (Hz)':>10} {'critical n1 (rpm)':>18} "
-               f"{'single-double contact (rpm)':>28} {'mesh energy':>11}  largest participation")
-    for _, r in c.crossings.iterrows():
-        typer.echo(f"{r['order']:>5g} {int(r['mode']):>4} {r['frequency']:>10.2f} {r['rpm']:>18.0f} "
-                   f"{r['rpm_single']:>13.0f} - {r['rpm_double']:<12.0f} {100 * r['mesh_energy']:>10.1f}%  {r['dof']}")
-    if c.crossings.empty:
-        typer.echo("  (no crossing in this speed range)")
-    if output is not None:
-        if output.suffix != ".csv":
-            raise ValidationError("--output", str(output), "the crossings are written as a .csv file")
-        c.crossings.to_csv(output, index=False)
-        typer.echo(f"crossings: {output}")
-    if plot is not None:
-        from .plots import plot_campbell, provenance, save_figure
-
-        save_figure(plot_campbell(c), plot, provenance(system=system))
-        typer.echo(f"figure: {plot}")
-
-
-# ----------------------------------------------------------------------- peaks
-@app.command()
-@_guard
-def peaks(results: Path = typer.Argument(..., help="Results file or dataset folder from `dytem sweep`."),
-          rpm_min: Optional[float] = typer.Option(None, help="Lowest pinion speed considered (rev/min)."),
-          rpm_max: Optional[float] = typer.Option(None, help="Highest pinion speed considered (rev/min).")):
-    """The peak of each dynamic-factor curve: its value and pinion speed (rev/min), the
-    largest jump between neighbouring speeds, failed and unsettled points."""
-    import pandas as pd
-
-    from .results import read_results
-    from .summary import peaks as find_peaks
-
-    df = _sweep_table(read_results(results), results)
-    table = find_peaks(df, rpm_min=rpm_min, rpm_max=rpm_max)
-    units = df.attrs.get("units", {})
-    fmt = {c: ("{:.0f}".format if c.endswith("_rpm") or c == "n_E1" else "{:.4g}".format)
-           for c in table.columns if table[c].dtype.kind == "f"}
-    heads = [c if c.endswith(("_max", "_rpm")) or c in ("jump", "points", "failed", "unsettled", "n_E1")
-             or units.get(c, "-") == "-" else f"{c} ({units[c]})" for c in table.columns]
-    with pd.option_context("display.width", 250, "display.max_columns", 40):
-        typer.echo(table.to_string(index=False, formatters=fmt, header=heads))
-    typer.echo("df_*_max, jump: dynamic factor (-); df_*_rpm, jump_rpm, unsettled: pinion speed (rev/min)")
-    if "kv_iso_max" in table:
-        typer.echo("kv_iso_max: ISO 6336-1 method B K_v (-), first reached at kv_iso_rpm; n_E1: ISO resonance "
-                   "speed (rev/min)")
+app.command()(_guard(cli_results.verify))
+app.command()(_guard(cli_inspect.mesh))
+app.command()(_guard(cli_results.plot))
+app.command()(_guard(cli_inspect.campbell))
+app.command()(_guard(cli_results.peaks))
 
 
 def main():
