@@ -45,11 +45,11 @@ LAYERS = {
     "system": 3, "plausibility": 3, "presets": 3, "modes": 3, "iso6336": 3, "campbell": 3,
     "spectra": 3,
     # 4 settings, names, parsing, result files
-    "options": 4, "schema": 4, "config": 4, "results": 4,
+    "options": 4, "schema": 4, "config": 4, "system_file": 4, "results": 4,
     # 5 the Dormand-Prince kernel and its inputs/outputs
     "kernel": 5,
     # 6 one operating point
-    "simulation": 6, "shooting": 6, "response": 6,
+    "simulation": 6, "periodmap": 6, "shooting": 6, "response": 6,
     # 7 many points
     "sweeper": 7, "runup": 7, "continuation": 7, "arclength": 7,
     # 8 the public entry points
@@ -57,7 +57,8 @@ LAYERS = {
     # 9 where sweeps run and land
     "backends": 9, "store": 9, "distributed": 9,
     # 10 reports and the command line
-    "summary": 10, "plots": 10, "cli": 10,
+    "summary": 10, "plots": 10, "cli": 10, "cli_common": 10, "cli_inspect": 10,
+    "cli_results": 10,
 }
 
 MAX_MODULE_LINES = 500
@@ -76,48 +77,15 @@ MAX_STEPPING_LOOP_LINES = 150
 #: simulation -> plots and plots._common -> config).
 KNOWN_VIOLATIONS = {
     # 13o: config parses only (no numba, no solver): config -> kernel.pack, shooting, ...
-    "circle: config -> continuation",
-    "circle: config -> runup",
-    "circle: config -> shooting",
-    "upward: config -> continuation",
-    "upward: config -> kernel.pack",
-    "upward: config -> runup",
-    "upward: config -> shooting",
-    "numba: config",
     # 13o: simulate dispatches to shooting, which builds simulation.Response
-    "circle: shooting -> simulation",
-    "circle: simulation -> shooting",
     # 13o: simulation draws plots (simulation.Response.plot) and plots._common reads config
-    "upward: simulation -> plots",
-    "circle: simulation -> plots",
-    "circle: plots -> plots._common",
-    "circle: plots -> plots.bifurcation",
-    "circle: plots -> plots.campbell",
-    "circle: plots -> plots.history",
-    "circle: plots -> plots.speed",
-    "circle: plots._common -> config",
-    "circle: plots.bifurcation -> plots._common",
-    "circle: plots.campbell -> plots._common",
-    "circle: plots.history -> plots._common",
-    "circle: plots.speed -> plots._common",
-    "circle: plots.speed -> plots.bifurcation",
     # 13o: long modules and functions
-    "long module: cli",
-    "long module: config",
-    "long module: shooting",
-    "long function: config.load_sweep",
-    "long function: shooting.solve",
     # 13b: sweep dispatches to continuation_sweep and run-ups; continuation and arclength
     # reach back into sweeper, shooting and simulation
     "circle: sweeper -> continuation",
     "circle: sweeper -> runup",
-    "circle: sweeper -> shooting",
     "circle: runup -> sweeper",
-    "circle: continuation -> arclength",
-    "circle: continuation -> shooting",
     "circle: continuation -> sweeper",
-    "circle: arclength -> shooting",
-    "circle: arclength -> simulation",
     # 13b: only IncompleteSweep flows back from store to distributed
     "circle: distributed -> store",
     "circle: store -> distributed",
