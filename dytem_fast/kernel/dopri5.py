@@ -796,23 +796,85 @@ SPEC_ANY, SPEC_DYTEM_STE = 0, 1
 
 
 # ================================================================== the driver
+# Entry points. Each specialisation of the driver (``run_point_as``) takes a minute of cold
+# compile, so a process compiles only those it calls: one jitted entry per specialisation,
+# and a Python ``run_point`` that picks it (a jitted dispatcher would compile both). The
+# Python entries also hand every caller's arrays to the kernel with one set of types
+# (tables read-only, scalars int64 / float64): Numba compiles a function again for each
+# new combination of array types (read-only or writable, layout) and scalar widths, and
+# simulate() (read-only mesh tables) and the block driver (writable concatenated tables)
+# compiled both specialisations twice over (issue 13, benchmarks/bench_compile.py).
 @njit(**JIT_ALLOC)
-def run_point(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
-              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
-              locate, use_bp, red, hist, stop):
-    """Integrate one operating point and reduce its outputs (:func:`run_point_as`).
+def run_point_dytem_ste(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                        n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
+                        locate, use_bp, red, hist, stop):
+    """:func:`run_point_as` specialised for the full model with the STE method (every
+    study's default): measured 3-5 % faster whole runs on the compliant-bearing systems
+    than the general driver, bit-identical (issue 14)."""
+    return run_point_as(SPEC_DYTEM_STE, params, km, xs, period, interp, bps, share, s1, s2,
+                        eps, y0, n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
+                        max_steps, locate, use_bp, red, hist, stop)
 
-    The full model with the STE method (every study's default) runs a specialisation of
-    the driver compiled with both known, the other models and methods the general one:
-    measured 3-5 % faster whole runs on the compliant-bearing systems, bit-identical
-    (issue 14)."""
-    if params[P_MODEL] == MODEL_DYTEM and params[P_METHOD] == METHOD_STE:
-        return run_point_as(SPEC_DYTEM_STE, params, km, xs, period, interp, bps, share, s1,
-                            s2, eps, y0, n_settle, n_record, ppc, fixed, substeps, rtol, atol,
-                            hmax, max_steps, locate, use_bp, red, hist, stop)
+
+@njit(**JIT_ALLOC)
+def run_point_any(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                  n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
+                  locate, use_bp, red, hist, stop):
+    """:func:`run_point_as`, the general driver (any model and method)."""
     return run_point_as(SPEC_ANY, params, km, xs, period, interp, bps, share, s1, s2, eps,
                         y0, n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
                         max_steps, locate, use_bp, red, hist, stop)
+
+
+@njit(inline="always", **JIT_ALLOC)
+def is_dytem_ste(params):
+    """The point runs the specialised driver: full model, STE method."""
+    return params[P_MODEL] == MODEL_DYTEM and params[P_METHOD] == METHOD_STE
+
+
+@njit(**JIT_ALLOC)
+def run_point_jit(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                  n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
+                  locate, use_bp, red, hist, stop):
+    """:func:`run_point` for jitted callers whose points may need either driver (both
+    are compiled with it): the block driver of a grid that mixes models or methods."""
+    if is_dytem_ste(params):
+        return run_point_dytem_ste(params, km, xs, period, interp, bps, share, s1, s2, eps,
+                                   y0, n_settle, n_record, ppc, fixed, substeps, rtol, atol,
+                                   hmax, max_steps, locate, use_bp, red, hist, stop)
+    return run_point_any(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                         n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
+                         max_steps, locate, use_bp, red, hist, stop)
+
+
+def readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` typed as Numba's read-only array (a view; no copy): the one type of every
+    table the kernel reads, whoever calls it (mesh tables are read-only already)."""
+    if not a.flags.writeable:
+        return a
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+def run_point(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps,
+              locate, use_bp, red, hist, stop):
+    """Integrate one operating point and reduce its outputs (:func:`run_point_as`), with
+    the driver specialised for the full model and the STE method where ``params`` has
+    them, else the general one. Returns the status code.
+
+    Called from Python only (jitted callers: :func:`run_point_jit`): it casts the inputs
+    to the kernel's one set of argument types (see the comment above) and compiles
+    only the specialisation it runs."""
+    params = np.array(params, dtype=np.float64)  # 34 floats: a writable C copy
+    entry = run_point_dytem_ste if (params[P_MODEL] == MODEL_DYTEM
+                                    and params[P_METHOD] == METHOD_STE) else run_point_any
+    return entry(params, readonly(km), readonly(xs), float(period), int(interp), readonly(bps),
+                 readonly(share), readonly(s1), readonly(s2), float(eps),
+                 np.array(y0, dtype=np.float64), int(n_settle), int(n_record), int(ppc),
+                 int(fixed), int(substeps), float(rtol), float(atol), float(hmax),
+                 int(max_steps), int(locate), int(use_bp), red, hist, stop)
 
 
 @njit(**JIT_ALLOC)
@@ -1147,7 +1209,107 @@ def run_point_as(spec, params, km, xs, period, interp, bps, share, s1, s2, eps, 
 
 
 # ============================================================ sweep drivers
+@njit(inline="always", **JIT_ALLOC)
+def block_point(i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+                periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+                hmax_cycles):
+    """Grid point i's inputs for :func:`run_point_as`: writes its parameter row into ``p``
+    (variant row with P_FMESH = fmesh[i]); returns (km, xs, period, interp, bps, share,
+    s1, s2, eps, y0, hmax) as views of the concatenated tables."""
+    v = variant[i]
+    for r in range(N_PARAMS):
+        p[r] = vparams[v, r]
+    p[P_FMESH] = fmesh[i]
+    tb = vtable_id[v]
+    o = tab_off[tb]
+    nt = tab_n[tb]
+    bo = bp_off[tb]
+    eo = eng_off[tb]
+    ne = eng_n[tb]
+    return (km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
+            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
+            eng_all[2, eo:eo + ne], eps_all[tb], vy0s[v], hmax_cycles / fmesh[i])
+
+
+@njit(inline="always", **JIT_ALLOC)
+def store_row(red, red_out, i):
+    for r in range(red.size):
+        red_out[i, r] = red[r]
+
+
 @njit(**JIT_ALLOC)
+def run_block_dytem_ste(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+                        periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+                        n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
+                        locate, use_bp, red_out, status_out, stop):
+    """:func:`run_block` where every point has the full model and the STE method."""
+    nh = np.empty((0, N_HIST))
+    p = np.empty(N_PARAMS)
+    # this thread's own: the kernel updates it at every output point, and rows of red_out
+    # next to each other may be another thread's (false sharing)
+    red = np.empty(red_out.shape[1])
+    for q in range(points.size):
+        i = points[q]
+        km, xs, period, interp, bps, share, s1, s2, eps, y0, hmax = block_point(
+            i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+            periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+            hmax_cycles)
+        status_out[i] = run_point_dytem_ste(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
+                              max_steps, locate, use_bp, red, nh, stop)
+        store_row(red, red_out, i)
+
+
+@njit(**JIT_ALLOC)
+def run_block_any(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+                  periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+                  n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
+                  locate, use_bp, red_out, status_out, stop):
+    """:func:`run_block` where no point has both the full model and the STE method."""
+    nh = np.empty((0, N_HIST))
+    p = np.empty(N_PARAMS)
+    # this thread's own: the kernel updates it at every output point, and rows of red_out
+    # next to each other may be another thread's (false sharing)
+    red = np.empty(red_out.shape[1])
+    for q in range(points.size):
+        i = points[q]
+        km, xs, period, interp, bps, share, s1, s2, eps, y0, hmax = block_point(
+            i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+            periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+            hmax_cycles)
+        status_out[i] = run_point_any(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
+                              max_steps, locate, use_bp, red, nh, stop)
+        store_row(red, red_out, i)
+
+
+@njit(**JIT_ALLOC)
+def run_block_mixed(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+                    periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+                    n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
+                    locate, use_bp, red_out, status_out, stop):
+    """:func:`run_block` where the points need both drivers."""
+    nh = np.empty((0, N_HIST))
+    p = np.empty(N_PARAMS)
+    # this thread's own: the kernel updates it at every output point, and rows of red_out
+    # next to each other may be another thread's (false sharing)
+    red = np.empty(red_out.shape[1])
+    for q in range(points.size):
+        i = points[q]
+        km, xs, period, interp, bps, share, s1, s2, eps, y0, hmax = block_point(
+            i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
+            periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
+            hmax_cycles)
+        status_out[i] = run_point_jit(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+                              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
+                              max_steps, locate, use_bp, red, nh, stop)
+        store_row(red, red_out, i)
+
+
+_BLOCK_DRIVERS = {"dytem_ste": run_block_dytem_ste, "any": run_block_any,
+                  "mixed": run_block_mixed}
+
+
 def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
               periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
               n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
@@ -1160,28 +1322,17 @@ def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, 
     writes only its own rows of ``red_out`` and ``status_out``: threads running disjoint
     blocks never share an output element, so results do not depend on the thread count
     or on the blocking.
+
+    Picks the block driver that compiles only the point drivers its points need, and
+    passes the tables read-only (the types :func:`run_point` passes; see the comment
+    there).
     """
-    nh = np.empty((0, N_HIST))
-    p = np.empty(N_PARAMS)
-    red = np.empty(red_out.shape[1])  # this thread's own: the kernel updates it at every output
-    # point, and rows of red_out next to each other may be another thread's (false sharing)
-    for q in range(points.size):
-        i = points[q]
-        v = variant[i]
-        for r in range(N_PARAMS):
-            p[r] = vparams[v, r]
-        p[P_FMESH] = fmesh[i]
-        tb = vtable_id[v]
-        o = tab_off[tb]
-        nt = tab_n[tb]
-        bo = bp_off[tb]
-        eo = eng_off[tb]
-        ne = eng_n[tb]
-        hmax = hmax_cycles / fmesh[i]
-        status_out[i] = run_point(
-            p, km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
-            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
-            eng_all[2, eo:eo + ne], eps_all[tb], vy0s[v], n_settle, n_record, ppc, fixed,
-            substeps, rtol, atol, hmax, max_steps, locate, use_bp, red, nh, stop)
-        for r in range(red.size):
-            red_out[i, r] = red[r]
+    used = np.asarray(vparams)[np.unique(np.asarray(variant)[np.asarray(points)])]
+    special = (used[:, P_MODEL] == MODEL_DYTEM) & (used[:, P_METHOD] == METHOD_STE)
+    kind = "dytem_ste" if special.all() else ("any" if not special.any() else "mixed")
+    _BLOCK_DRIVERS[kind](
+        points, variant, fmesh, vparams, vy0s, vtable_id, readonly(km_all), readonly(xs_all),
+        tab_off, tab_n, periods, interps, readonly(bp_all), bp_off, bp_n, readonly(eng_all),
+        eng_off, eng_n, eps_all, int(n_settle), int(n_record), int(ppc), int(fixed),
+        int(substeps), float(rtol), float(atol), float(hmax_cycles), int(max_steps),
+        int(locate), int(use_bp), red_out, status_out, stop)
