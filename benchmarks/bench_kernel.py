@@ -37,45 +37,44 @@ RHS_TARGET_NS = 60.0
 
 # ------------------------------------------------------------------ micro loops
 @njit
-def _loop_rhs(n, t0, dt, y, dy, p, km, xs, period, interp, lo, hi, lock):
+def _loop_rhs(n, t0, dt, y, dy, p, mesh, lock):
     acc = 0.0
     t = t0
     for _ in range(n):
-        K.rhs(t, y, dy, p, km, xs, period, interp, lo, hi, lock)
+        K.rhs(t, y, dy, p, mesh, lock)
         acc += dy[3]
         t += dt
     return acc
 
 
 @njit
-def _loop_lookup(n, phi0, dphi, km, xs, period, interp):
+def _loop_lookup(n, phi0, dphi, mesh):
     acc = 0.0
     phi = phi0
     for _ in range(n):
-        k, x = K.lookup(phi, km, xs, period, interp)
+        k, x = K.lookup(phi, mesh)
         acc += k + x
         phi += dphi
     return acc
 
 
 @njit
-def _loop_mesh_force(n, t0, dt, y, p, km, xs, period, interp, lo, hi):
+def _loop_mesh_force(n, t0, dt, y, p, mesh):
     acc = 0.0
     t = t0
     for _ in range(n):
-        wd, wb, k, x = K.mesh_force(t, y, p, km, xs, period, interp, lo, hi)
+        wd, wb, k, x = K.mesh_force(t, y, p, mesh)
         acc += wd
         t += dt
     return acc
 
 
 @njit
-def _loop_dp_step(n, t0, h, y, Kst, ynew, ytmp, p, km, xs, period, interp, lo, hi, rtol, atol):
+def _loop_dp_step(n, t0, h, y, Kst, ynew, ytmp, p, mesh, rtol, atol):
     acc = 0.0
     t = t0
     for _ in range(n):
-        acc += K.dp_step(t, y, h, Kst, ynew, ytmp, p, km, xs, period, interp, lo, hi, 0,
-                         rtol, atol, 12)
+        acc += K.dp_step(t, y, h, Kst, ynew, ytmp, p, mesh, 0, rtol, atol, 12)
         t += 1e-3 * h
     return acc
 
@@ -94,13 +93,13 @@ def _loop_dense(n, h, y, Kst, out):
 
 
 @njit
-def _loop_record(n, spacing, y, p, km, xs, period, interp, share, s1, s2, eps, red, hist):
+def _loop_record(n, spacing, y, p, mesh, share, s1, s2, eps, red, hist):
     ext = np.empty((6, 50))  # pair-share extremes at 50 output phases, once per run
     K.engagement_extremes(share, s1, s2, eps, 50, ext)
     reg = 1
+    eng = (share, s1, s2, eps, ext)
     for j in range(n):
-        reg = K.record(j, j * spacing, y, p, km, xs, period, interp, -math.inf, math.inf,
-                       share, s1, s2, eps, ext, 0, 0, 0.0, red, hist, reg)
+        reg = K.record(j, j * spacing, y, p, mesh, eng, (0, 0, 0.0), red, hist, reg)
     return reg
 
 
@@ -172,7 +171,8 @@ def micro(quick: bool) -> tuple[list[dict], dict]:
     lo, hi = -math.inf, math.inf
     dy = np.empty(12)
     Kst = np.zeros((7, 12))
-    K.rhs(0.0, y, Kst[0], p, km, xs, period, interp, lo, hi, 0)
+    mesh = (km, xs, period, interp, lo, hi)
+    K.rhs(0.0, y, Kst[0], p, mesh, 0)
     for s in range(1, 7):
         Kst[s] = Kst[0]
     ynew, ytmp = np.empty(12), np.empty(12)
@@ -198,14 +198,14 @@ def micro(quick: bool) -> tuple[list[dict], dict]:
         return acc
 
     cases = {
-        "kernel rhs (switch evaluated)": lambda m: _loop_rhs(m, 0.0, dt, y, dy, p, km, xs, period, interp, lo, hi, 0),
-        "kernel rhs (regime frozen, lock=1)": lambda m: _loop_rhs(m, 0.0, dt, y, dy, p, km, xs, period, interp, lo, hi, 1),
-        "kernel lookup": lambda m: _loop_lookup(m, 0.0, 0.37 / 997, km, xs, period, interp),
-        "kernel mesh_force": lambda m: _loop_mesh_force(m, 0.0, dt, y, p, km, xs, period, interp, lo, hi),
+        "kernel rhs (switch evaluated)": lambda m: _loop_rhs(m, 0.0, dt, y, dy, p, mesh, 0),
+        "kernel rhs (regime frozen, lock=1)": lambda m: _loop_rhs(m, 0.0, dt, y, dy, p, mesh, 1),
+        "kernel lookup": lambda m: _loop_lookup(m, 0.0, 0.37 / 997, mesh),
+        "kernel mesh_force": lambda m: _loop_mesh_force(m, 0.0, dt, y, p, mesh),
         "kernel dp_step (6 rhs + arithmetic + error norm)": lambda m: _loop_dp_step(
-            m // 6, 0.0, h, y, Kst, ynew, ytmp, p, km, xs, period, interp, lo, hi, 1e-6, 1e-12) if m >= 6 else 0.0,
+            m // 6, 0.0, h, y, Kst, ynew, ytmp, p, mesh, 1e-6, 1e-12) if m >= 6 else 0.0,
         "kernel dense (one output point)": lambda m: _loop_dense(m, h, y, Kst, ytmp),
-        "kernel record (one output point)": lambda m: _loop_record(m, spacing, y, p, km, xs, period, interp, share, s1, s2, eps, red, hist),
+        "kernel record (one output point)": lambda m: _loop_record(m, spacing, y, p, mesh, share, s1, s2, eps, red, hist),
         "user-side rhs, in place (lower bound)": lambda m: _loop_user_into(m, 0.0, dt, y, dy, pu, np.ascontiguousarray(km)),
         "user-side rhs, allocating (as for scipy)": lambda m: loop_user_alloc(m, 0.0, dt, y, pu, np.ascontiguousarray(km), np.ascontiguousarray(xs)),
     }
@@ -305,22 +305,22 @@ def runs(quick: bool, ns: dict) -> tuple[list[dict], list[dict], dict]:
     return per_eval, switch_rows, summary
 
 
-#: What-if builds of the kernel module: label -> (regex on its source, replacement).
+#: What-if builds of the kernel: label -> (kernel file, regex on its source, replacement).
 WHAT_IF = {
     # every float division gets a ZeroDivisionError path, so the helpers keep exception
     # call paths and are not inlined
-    "error_model=python": (r'^(JIT_ALLOC = dict\([^)]*)error_model="numpy"',
+    "error_model=python": ("jit.py", r'^(JIT_ALLOC = dict\([^)]*)error_model="numpy"',
                            r'\1error_model="python"'),
     # Numba's reference-counted runtime in every function, not only the allocating drivers
-    "NRT everywhere": (r'^JIT = dict\(JIT_ALLOC, _nrt=False\)$', 'JIT = dict(JIT_ALLOC)'),
+    "NRT everywhere": ("jit.py", r'^JIT = dict\(JIT_ALLOC, _nrt=False\)$', 'JIT = dict(JIT_ALLOC)'),
     # issue 14: the parameters read from the array at every use (no tuple, so no
     # specialisation either: the model and method are read at run time)
-    "parameters from the array": (r'^(\s+)if spec == SPEC_DYTEM_STE:\n\s+p = params_tuple_dytem_ste\(params\)'
+    "parameters from the array": ("driver.py", r'^(\s+)if spec == SPEC_DYTEM_STE:\n\s+p = params_tuple_dytem_ste\(params\)'
                                   r'\n\s+else:\n\s+p = params_tuple\(params\)$', r'\1p = params'),
     # issue 14, profile: the cost of the free-flight enclosure (a timing what-if only: with
     # it off every free-flight step skips its probes, so results may differ)
-    "free-flight enclosure off": (r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h_try, y, K, p, km, xs, period, interp,\n'
-                                  r'\s+phi_lo, phi_hi\):$', r'\1if True:'),
+    "free-flight enclosure off": ("events.py", r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h, y, ks, p, mesh\):$',
+                                  r'\1if True:'),
 }
 
 
@@ -329,32 +329,20 @@ def what_if(cases, label: str) -> list[dict]:
     source with the edit :data:`WHAT_IF` [label], loaded from a temporary copy (the
     package is untouched). Same inputs, results compared bit for bit. Timed in CPU seconds
     of the kernel's thread, interleaved (now, what-if, now, ...), best of 5 each."""
-    import importlib
-    import re
-    import shutil
-    import sys
     import tempfile
     from pathlib import Path
 
-    src_dir = Path(K.__file__).parent
-    text = (src_dir / "dopri5.py").read_text()
-    pattern, repl = WHAT_IF[label]
-    new, n = re.subn(pattern, repl, text, count=1, flags=re.M)
-    if n != 1:
-        return [{"case": f"n/a: the JIT options line for {label!r} not found"}]
-    new = new.replace("cache=True", "cache=False")
+    import _kernel_copy
+
+    fname, pattern, repl = WHAT_IF[label]
+    texts = _kernel_copy.edited_sources([(fname, pattern, repl)], regex=True)
+    if texts is None:
+        return [{"case": f"n/a: the source line for {label!r} not found in {fname}"}]
+    texts["jit.py"] = texts["jit.py"].replace("cache=True", "cache=False")
     rows = []
     with tempfile.TemporaryDirectory(prefix="dytem-whatif-") as tmp:
-        pkg = Path(tmp) / "whatif_kernel"
-        pkg.mkdir()
-        (pkg / "__init__.py").write_text("")
-        (pkg / "dopri5.py").write_text(new)
-        for extra in src_dir.glob("*.py"):
-            if extra.name not in ("dopri5.py", "__init__.py"):
-                shutil.copy(extra, pkg / extra.name)
-        sys.path.insert(0, tmp)
         try:
-            alt = importlib.import_module("whatif_kernel.dopri5")
+            alt = _kernel_copy.load(texts, Path(tmp), "whatif_kernel")
             orig = K.run_point
             cpu = time.thread_time
             for name, rpm in cases:
@@ -380,9 +368,7 @@ def what_if(cases, label: str) -> list[dict]:
                              "ns / eval what-if": t1 / m1["rhs_evals"] * 1e9,
                              "bitwise same results": same})
         finally:
-            sys.path.remove(tmp)
-            for key in [k for k in sys.modules if k.startswith("whatif_kernel")]:
-                del sys.modules[key]
+            _kernel_copy.unload(Path(tmp), "whatif_kernel")
     return rows
 
 

@@ -3,7 +3,7 @@ costs; with ``--full`` also the classification of the System A and B grids when 
 recording window doubles.
 
 The baseline is the kernel as it was before the Poincaré sampling: the current
-``dopri5.py`` with the call of ``sample_poincare`` taken out of ``record`` and the order
+``kernel/output.py`` with the call of ``sample_poincare`` taken out of ``record`` and the order
 sums' count back to ``(size - R_ORD0) // 4``, loaded from a copy under
 benchmarks/results/_baseline/ (the package is untouched; as bench_kernel's what-if
 builds, but cached, so that the quick mode compiles it once). Measured: the CPU time of the same
@@ -13,48 +13,30 @@ one process, best of the repetitions; the results are compared bit for bit.
 
 from __future__ import annotations
 
-import importlib
-import shutil
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 import _common as C
 
-#: the edits that give the kernel before issue 12
-BASELINE_EDITS = (("    sample_poincare(red, r, ext.shape[1], period, y, p, w)\n", ""),
-                  ("n_h = ((red.size - R_ORD0) % PC_UNIT) // 4", "n_h = (red.size - R_ORD0) // 4"))
+#: the edits that give the kernel before issue 12: (kernel file, old, new)
+BASELINE_EDITS = (("output.py", "    sample_poincare(red, r, ext.shape[1], period, y, p, w)\n", ""),
+                  ("output.py", "n_h = ((red.size - R_ORD0) % PC_UNIT) // 4",
+                   "n_h = (red.size - R_ORD0) // 4"))
 
 
 def baseline_kernel():
-    """The kernel module without the Poincaré sampling (None if the source moved), in a
-    folder under benchmarks/results/ named by the hash of its source, compiled with
-    Numba's cache: the first run compiles it (tens of seconds), later runs load it."""
-    import hashlib
+    """The kernel without the Poincaré sampling (None if the source moved), in a folder
+    under benchmarks/results/ named by the hash of its source, compiled with Numba's
+    cache: the first run compiles it (tens of seconds), later runs load it."""
+    import _kernel_copy
 
-    from dytem_fast.kernel import dopri5 as K
-
-    src_dir = Path(K.__file__).parent
-    text = (src_dir / "dopri5.py").read_text()
-    for old, new in BASELINE_EDITS:
-        if text.count(old) != 1:
-            return None
-        text = text.replace(old, new)
-    others = sorted(p for p in src_dir.glob("*.py") if p.name not in ("dopri5.py", "__init__.py"))
-    digest = hashlib.sha256((text + "".join(p.read_text() for p in others)).encode()).hexdigest()[:12]
-    name = f"baseline_kernel_12_{digest}"
-    root = C.RESULTS / "_baseline"
-    pkg = root / name
-    if not (pkg / "dopri5.py").is_file():
-        pkg.mkdir(parents=True, exist_ok=True)
-        for extra in others:
-            shutil.copy(extra, pkg / extra.name)
-        (pkg / "__init__.py").write_text("")
-        (pkg / "dopri5.py").write_text(text)  # written last: a complete copy
-    sys.path.insert(0, str(root))
-    return importlib.import_module(f"{name}.dopri5")
+    texts = _kernel_copy.edited_sources(BASELINE_EDITS)
+    if texts is None:
+        return None
+    return _kernel_copy.load(texts, C.RESULTS / "_baseline",
+                             f"baseline_kernel_12_{_kernel_copy.digest(texts)}")
 
 
 def overhead(quick: bool) -> tuple[list[dict], dict]:
@@ -93,7 +75,9 @@ def overhead(quick: bool) -> tuple[list[dict], dict]:
             same &= all(base[c].equals(with_pc[c]) for c in base.columns if c != "message")
     finally:
         sweeper.K.run_block = now
-        sys.path.remove(str(C.RESULTS / "_baseline"))
+        import _kernel_copy
+
+        _kernel_copy.unload(C.RESULTS / "_baseline", alt.__name__.rsplit(".", 1)[0])
     rows = [{"kernel / setting": k, "points": rpm.size * len(systems), "cpu_s": min(v),
              "all_s": ", ".join(f"{x:.3f}" for x in v)} for k, v in cpu.items()]
     ratios = {"plain": min(cpu["poincare = 0"]) / min(cpu["baseline kernel"]),

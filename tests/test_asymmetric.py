@@ -18,7 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dytem_fast import simulate
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import layout as L, rhs as KR
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.modes import matrices, modes, natural_frequencies
@@ -54,11 +54,11 @@ def test_derived_values_against_the_model(asymmetric, Ref):
     assert s.mesh_mass == pytest.approx(ref.me, rel=1e-15)
     assert s.shaft_damping_values == pytest.approx((ref.ct1, ref.ct2), rel=1e-15)
     p = params_vector(s, 9000.0, Settings())
-    assert p[K.P_TL] == pytest.approx(ref.TL, rel=1e-15)
-    assert p[K.P_CM_COEF] == pytest.approx(2 * 0.1 * math.sqrt(ref.me), rel=1e-15)
+    assert p[L.P_TL] == pytest.approx(ref.TL, rel=1e-15)
+    assert p[L.P_CM_COEF] == pytest.approx(2 * 0.1 * math.sqrt(ref.me), rel=1e-15)
     pa = params_vector(s, 9000.0, Settings(method="approximate"))
     kbar = s.mesh.mean_compliance_stiffness
-    assert pa[K.P_CBAR] == pytest.approx(2 * 0.1 * math.sqrt(ref.me * kbar), rel=1e-15)
+    assert pa[L.P_CBAR] == pytest.approx(2 * 0.1 * math.sqrt(ref.me * kbar), rel=1e-15)
 
 
 def test_kernel_rhs_matches_reference(asymmetric, Ref):
@@ -88,7 +88,7 @@ def test_kernel_rhs_matches_reference(asymmetric, Ref):
                     y[6:] = 0.0
                     y[0:2] = 0.0
                 dy = np.zeros(12)
-                K.rhs(t, y, dy, p, km, xs, period, interp, -math.inf, math.inf, 0)
+                KR.rhs(t, y, dy, p, (km, xs, period, interp, -math.inf, math.inf), 0)
                 if model == "dyte":
                     yr = np.array([ref.R1 * y[2] - ref.R2 * y[4], ref.R1 * y[3] - ref.R2 * y[5]])
                     want = ref.rhs(t, yr)

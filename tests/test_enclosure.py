@@ -1,4 +1,4 @@
-"""Soundness of the free-flight enclosure (kernel.dopri5.free_flight_clear) on tables
+"""Soundness of the free-flight enclosure (kernel.events.free_flight_clear) on tables
 whose stiffness and STE do not move together.
 
 The enclosure lets the kernel skip the in-step probes of a free-flight step; it must
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import events as KE, layout as L, rhs as KR, step as KS
 from dytem_fast.kernel.pack import Settings, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.presets import ozguven1991
@@ -76,8 +76,8 @@ def _contact_in_step(t, h, y, Ks, p, tab, lo, hi, n=401):
     km, xs, period, interp = tab
     out = np.empty(12)
     for q in np.linspace(0.0, 1.0, n):
-        K.dense(q, h, y, Ks, out)
-        wd, wb, _, _ = K.mesh_force(t + q * h, out, p, km, xs, period, interp, lo, hi)
+        KS.dense(q, h, y, Ks, out)
+        wd, wb, _, _ = KR.mesh_force(t + q * h, out, p, (km, xs, period, interp, lo, hi))
         if not (wd < 0.0 and wb > 0.0):
             return True
     return False
@@ -100,11 +100,11 @@ def test_never_clears_a_step_at_either_edge(kind, opts, method):
     is not vacuous) while refusing some that do not touch (it is an enclosure, not exact)."""
     s, p, tab = _setup(kind, opts, method)
     km, xs, period, interp = tab
-    r1, fm, b, w0 = p[K.P_R1], p[K.P_FMESH], p[K.P_B], p[K.P_W0]
+    r1, fm, b, w0 = p[L.P_R1], p[L.P_FMESH], p[L.P_B], p[L.P_W0]
     kmean = float(np.mean(km))
     x0 = w0 / kmean
-    c_mid = p[K.P_CBAR] if method == "approximate" else (
-        p[K.P_CM_CONST] if p[K.P_CM_CONST] >= 0 else p[K.P_CM_COEF] * np.sqrt(kmean))
+    c_mid = p[L.P_CBAR] if method == "approximate" else (
+        p[L.P_CM_CONST] if p[L.P_CM_CONST] >= 0 else p[L.P_CM_COEF] * np.sqrt(kmean))
     rng = np.random.default_rng(16)
     Ks = np.zeros((7, 12))
     cleared = touched = 0
@@ -116,8 +116,7 @@ def test_never_clears_a_step_at_either_edge(kind, opts, method):
                 y = np.zeros(12)
                 y[2] = (gap + xs_mean) / r1
                 y[3] = v / r1
-                clear = K.free_flight_clear(t, h, y, Ks, p, km, xs, period, interp,
-                                            -np.inf, np.inf)
+                clear = KE.free_flight_clear(t, h, y, Ks, p, (km, xs, period, interp, -np.inf, np.inf))
                 contact = _contact_in_step(t, h, y, Ks, p, tab, -np.inf, np.inf)
                 assert not (clear and contact), (gap / x0, v * c_mid / w0, t * fm, h * fm)
                 cleared += clear
@@ -134,7 +133,7 @@ def test_never_clears_a_step_for_random_states(kind, opts, method):
     step in a third of the draws: each cleared step sampled densely, no contact."""
     s, p, tab = _setup(kind, opts, method)
     km, xs, period, interp = tab
-    r1, r2, fm, b, w0 = p[K.P_R1], p[K.P_R2], p[K.P_FMESH], p[K.P_B], p[K.P_W0]
+    r1, r2, fm, b, w0 = p[L.P_R1], p[L.P_R2], p[L.P_FMESH], p[L.P_B], p[L.P_W0]
     x0 = w0 / float(np.mean(km))
     rng = np.random.default_rng(61)
     cleared = 0
@@ -152,7 +151,7 @@ def test_never_clears_a_step_for_random_states(kind, opts, method):
         if rng.random() < 0.3:
             lo = (t + rng.uniform(-0.5, 0.5) * h) * fm
             hi = lo + rng.uniform(0.0, 2.0) * h * fm
-        if not K.free_flight_clear(t, h, y, Ks, p, km, xs, period, interp, lo, hi):
+        if not KE.free_flight_clear(t, h, y, Ks, p, (km, xs, period, interp, lo, hi)):
             continue
         cleared += 1
         assert not _contact_in_step(t, h, y, Ks, p, tab, lo, hi)

@@ -8,14 +8,14 @@ from typer.testing import CliRunner
 from dytem_fast import MeshTable, simulate, sweep
 from dytem_fast.cli import app
 from dytem_fast.config import load_mesh, load_system
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import events as KE, layout as L, rhs as KR, step as KS
 from dytem_fast.kernel.pack import table_arrays
 from dytem_fast.mesh.geometry import kubo1991
 
 
 def kernel_eval(mesh, phi):
     km, xs, period, interp, *_ = table_arrays(mesh)
-    out = np.array([K.lookup(p, km, xs, period, interp) for p in phi])
+    out = np.array([KR.lookup(p, (km, xs, period, interp, -np.inf, np.inf)) for p in phi])
     return out[:, 0], out[:, 1]
 
 
@@ -116,7 +116,7 @@ def test_load_mesh_from_system_file_uses_geometry():
 # ------------------------------------------- the free-flight enclosure that skips probes
 def test_bernstein_range_encloses_the_dense_output():
     """_poly_range bounds the dense output of a linear functional over the whole step:
-    checked against 401 evaluations of K.dense on random stages (and it is tight at the
+    checked against 401 evaluations of KS.dense on random stages (and it is tight at the
     step ends, which belong to the polynomial)."""
     rng = np.random.default_rng(7)
     th = np.linspace(0.0, 1.0, 401)
@@ -125,10 +125,10 @@ def test_bernstein_range_encloses_the_dense_output():
         y = rng.normal(size=12)
         Ks = rng.normal(size=(7, 12)) * rng.uniform(0.1, 10.0)
         h = rng.uniform(1e-6, 1e-2)
-        lo, hi = K._poly_range(y[0], *Ks[:, 0], h)
+        lo, hi = KE._poly_range(y[0], *Ks[:, 0], h)
         vals = []
         for t in th:
-            K.dense(t, h, y, Ks, out)
+            KS.dense(t, h, y, Ks, out)
             vals.append(out[0])
         vals = np.array(vals)
         slack = 1e-13 * (abs(lo) + abs(hi))  # round-off: the kernel keeps a margin of 1e-9 W0
@@ -137,7 +137,7 @@ def test_bernstein_range_encloses_the_dense_output():
 
 def test_bernstein_coefficients_reproduce_the_dense_output():
     """The Bernstein form is the dense output itself (not only an enclosure of it):
-    sum_j b_j C(4, j) theta^j (1 - theta)^(4 - j) equals K.dense to round-off."""
+    sum_j b_j C(4, j) theta^j (1 - theta)^(4 - j) equals KS.dense to round-off."""
     from math import comb
 
     rng = np.random.default_rng(11)
@@ -146,9 +146,9 @@ def test_bernstein_coefficients_reproduce_the_dense_output():
         y = rng.normal(size=12)
         Ks = rng.normal(size=(7, 12))
         h = rng.uniform(1e-4, 1.0)
-        bj = K._bernstein(y[5], *Ks[:, 5], h)
+        bj = KE._bernstein(y[5], *Ks[:, 5], h)
         for th in rng.uniform(0.0, 1.0, 9):
-            K.dense(th, h, y, Ks, out)
+            KS.dense(th, h, y, Ks, out)
             form = sum(bj[j] * comb(4, j) * th ** j * (1 - th) ** (4 - j) for j in range(5))
             assert abs(form - out[5]) <= 1e-13 * (1 + sum(abs(x) for x in bj))
 
@@ -170,9 +170,9 @@ def test_table_range_covers_every_lookup(interp):
         base = rng.choice([0.0, 3.0, 1e7 * period])
         a = base + rng.integers(0, 3 * n) * spacing + rng.choice([0.0, 1e-10, -1e-10, 0.37]) * spacing
         b = a + rng.choice([0.0, rng.uniform(0, 0.5), rng.uniform(0, 3.0)]) * period
-        k_lo, k_hi, x_lo, x_hi = K._table_range(a, b, km, xs, period, code)
+        k_lo, k_hi, x_lo, x_hi = KE._table_range(a, b, (km, xs, period, code, -np.inf, np.inf))
         for phi in np.linspace(a, b, 301):
-            k, x = K.lookup(phi, km, xs, period, code)
+            k, x = KR.lookup(phi, (km, xs, period, code, -np.inf, np.inf))
             assert k_lo <= k <= k_hi and x_lo <= x <= x_hi, (a, b, phi)
 
 
@@ -192,10 +192,10 @@ def test_free_flight_clear_is_never_wrong(name, method, backlash):
         system = system.replace(backlash=backlash)
     p = params_vector(system, 9000.0, Settings(method=method))
     km, xs, period, interp, *_ = table_arrays(system.mesh)
-    w0, kbar = p[K.P_W0], float(np.mean(km))
+    w0, kbar = p[L.P_W0], float(np.mean(km))
     x0 = w0 / kbar  # static deflection: free flight is x0 + b > -(delta - x_s) > x0
-    b = p[K.P_B]
-    r1, fm = p[K.P_R1], p[K.P_FMESH]
+    b = p[L.P_B]
+    r1, fm = p[L.P_R1], p[L.P_FMESH]
     rng = np.random.default_rng(3)
     th = np.linspace(0.0, 1.0, 65)
     out = np.empty(12)
@@ -213,13 +213,13 @@ def test_free_flight_clear_is_never_wrong(name, method, backlash):
         Ks[:, 3] = rng.normal(size=7) * b * fm ** 2 / r1 * rng.uniform(0.01, 3.0)
         t = rng.uniform(0.0, 0.05)
         h = rng.uniform(0.01, 0.5) / fm
-        clear = K.free_flight_clear(t, h, y, Ks, p, km, xs, period, interp, -np.inf, np.inf)
+        clear = KE.free_flight_clear(t, h, y, Ks, p, (km, xs, period, interp, -np.inf, np.inf))
         if not clear:
             continue
         cleared += 1
         for q in th:
-            K.dense(q, h, y, Ks, out)
-            wd, wb, _, _ = K.mesh_force(t + q * h, out, p, km, xs, period, interp, -np.inf, np.inf)
+            KS.dense(q, h, y, Ks, out)
+            wd, wb, _, _ = KR.mesh_force(t + q * h, out, p, (km, xs, period, interp, -np.inf, np.inf))
             assert wd < 0.0 and wb > 0.0, (q, wd, wb)
     assert 0.05 * n <= cleared <= 0.9 * n, cleared
 
@@ -241,9 +241,9 @@ def test_free_flight_clear_is_never_wrong_for_any_state(name, model, zeta):
         system = system.replace(mesh_damping_ratio=zeta)
     p = params_vector(system, 9000.0, Settings(model=model))
     km, xs, period, interp, *_ = table_arrays(system.mesh)
-    x0 = p[K.P_W0] / float(np.mean(km))
-    b, fm = p[K.P_B], p[K.P_FMESH]
-    r1, r2 = p[K.P_R1], p[K.P_R2]
+    x0 = p[L.P_W0] / float(np.mean(km))
+    b, fm = p[L.P_B], p[L.P_FMESH]
+    r1, r2 = p[L.P_R1], p[L.P_R2]
     rng = np.random.default_rng(9)
     out = np.empty(12)
     cleared = 0
@@ -261,12 +261,12 @@ def test_free_flight_clear_is_never_wrong_for_any_state(name, model, zeta):
         h = rng.uniform(0.01, 3.0) / fm
         lo = (t + rng.uniform(-0.5, 0.5) * h) * fm if rng.random() < 0.3 else -np.inf
         hi = lo + rng.uniform(0.0, 2.0) * h * fm if np.isfinite(lo) else np.inf
-        if not K.free_flight_clear(t, h, y, Ks, p, km, xs, period, interp, lo, hi):
+        if not KE.free_flight_clear(t, h, y, Ks, p, (km, xs, period, interp, lo, hi)):
             continue
         cleared += 1
         for q in np.linspace(0.0, 1.0, 65):
-            K.dense(q, h, y, Ks, out)
-            wd, wb, _, _ = K.mesh_force(t + q * h, out, p, km, xs, period, interp, lo, hi)
+            KS.dense(q, h, y, Ks, out)
+            wd, wb, _, _ = KR.mesh_force(t + q * h, out, p, (km, xs, period, interp, lo, hi))
             assert wd < 0.0 and wb > 0.0, (q, wd, wb)
     assert 0.05 * n <= cleared <= 0.9 * n, cleared
 
@@ -283,24 +283,24 @@ def test_free_flight_clear_at_its_edge(zeta):
     system = preset("ozguven1991-A").replace(backlash=2e-5, mesh_damping_ratio=zeta)
     p = params_vector(system, 9000.0, Settings())
     km, xs, period, interp, *_ = table_arrays(system.mesh)
-    r1, fm, b = p[K.P_R1], p[K.P_FMESH], p[K.P_B]
-    x0 = p[K.P_W0] / float(np.mean(km))
-    c_mid = p[K.P_CM_COEF] * np.sqrt(np.mean(km))
+    r1, fm, b = p[L.P_R1], p[L.P_FMESH], p[L.P_B]
+    x0 = p[L.P_W0] / float(np.mean(km))
+    c_mid = p[L.P_CM_COEF] * np.sqrt(np.mean(km))
     h = 1.0 / fm
     out = np.empty(12)
     Ks = np.zeros((7, 12))
     cleared = touched = 0
     near = np.linspace(-3.0, 1.0, 17) * x0  # across the drive-side edge (delta - x_s = -x0)
     for gap in np.concatenate([near, near - b]):  # ... and across the back-side edge
-        for v in np.linspace(-4.0, 4.0, 81) * p[K.P_W0] / c_mid:
+        for v in np.linspace(-4.0, 4.0, 81) * p[L.P_W0] / c_mid:
             y = np.zeros(12)
             y[2] = (gap + float(np.mean(xs))) / r1
             y[3] = v / r1
-            clear = K.free_flight_clear(0.0, h, y, Ks, p, km, xs, period, interp, -np.inf, np.inf)
+            clear = KE.free_flight_clear(0.0, h, y, Ks, p, (km, xs, period, interp, -np.inf, np.inf))
             contact = False
             for q in np.linspace(0.0, 1.0, 401):
-                K.dense(q, h, y, Ks, out)
-                wd, wb, _, _ = K.mesh_force(q * h, out, p, km, xs, period, interp, -np.inf, np.inf)
+                KS.dense(q, h, y, Ks, out)
+                wd, wb, _, _ = KR.mesh_force(q * h, out, p, (km, xs, period, interp, -np.inf, np.inf))
                 contact = contact or not (wd < 0.0 and wb > 0.0)
             assert not (clear and contact), (gap, v)
             cleared += clear

@@ -18,7 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dytem_fast import simulate
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import rhs as KR
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
 
@@ -221,7 +221,7 @@ def test_kernel_rhs_matches_reference_in_every_regime(presets, Ref, case, method
             y[8] += rng.uniform(-1, 1) * 1e-6
             y[11] += rng.uniform(-1, 1) * 1e-2
         dy = np.zeros(12)
-        w = K.rhs(t, y, dy, p, km, xs, period, interp, -math.inf, math.inf, 0)
+        w = KR.rhs(t, y, dy, p, (km, xs, period, interp, -math.inf, math.inf), 0)
         if model == "dyte":
             yr = np.array([s.base_radius_pinion * y[2] - s.base_radius_gear * y[4],
                            s.base_radius_pinion * y[3] - s.base_radius_gear * y[5]])
@@ -254,7 +254,7 @@ def test_no_switch_missed_inside_a_step(presets, reference_runs):
     impact of 0.16 cycle inside a 0.25-cycle free-flight step: in DYTE the free flight is a
     parabola, the error estimate vanishes and the step grows to max_step) is invisible at
     the step end and is found by the probes of the dense output inside the step
-    (kernel.dopri5.N_PROBE_FREE). The reference meets 4 switches per cycle."""
+    (kernel.events.N_PROBE_FREE). The reference meets 4 switches per cycle."""
     for model in ("dytem", "dyte"):
         system, ref, _, switches = reference_runs("sinusoid", model)
         for rtol in (1e-6, 3e-7, 1e-7, 3e-8, 1e-8):
@@ -281,7 +281,7 @@ def test_kernel_lookup_matches_table_evaluate(interp):
     code = 0 if interp == "linear" else 1
     for phi in phis:
         k_want, x_want = (float(v) for v in tab.evaluate(phi))
-        k_got, x_got = K.lookup(phi, tab.mesh_stiffness, tab.static_te, tab.period, code)
+        k_got, x_got = KR.lookup(phi, (tab.mesh_stiffness, tab.static_te, tab.period, code, -math.inf, math.inf))
         if interp == "previous" and abs(phi * 4 - round(phi * 4)) < 1e-8:
             continue  # the kernel deliberately takes the right-hand sample at a jump
         # continuity of linear interpolation: within 1e-6 of a sample the two may differ

@@ -11,7 +11,7 @@ import pytest
 
 from dytem_fast import simulate, sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import layout as L, output as KO
 from dytem_fast.kernel.pack import Settings, order_amplitudes as kernel_amplitudes, order_columns
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.modes import natural_frequencies
@@ -41,16 +41,16 @@ def test_known_harmonics_exact():
 
 
 def test_kernel_accumulator_matches_known_harmonics():
-    """dopri5.accumulate_orders (the sweep's in-loop sums, cos/sin by rotation) on the
+    """output.accumulate_orders (the sweep's in-loop sums, cos/sin by rotation) on the
     same signal, folded point by point as the kernel's record() does."""
     ppc, cycles, n_half = 50, 20, 10
     x = _signal(ppc, cycles)
-    red = np.zeros(K.R_ORD0 + 4 * n_half)
+    red = np.zeros(L.R_ORD0 + 4 * n_half)
     for r, v in enumerate(x):
-        K.accumulate_orders(red, r, ppc, v - x[0], 3.0 * (v - MEAN))
-    red[K.R_N] = x.size
+        KO.accumulate_orders(red, r, ppc, v - x[0], 3.0 * (v - MEAN))
+    red[L.R_N] = x.size
     s = Settings(orders=5, record_cycles=cycles, points_per_cycle=ppc)
-    cols = kernel_amplitudes(red, s, np.array([1.0]), np.array([K.OK]))
+    cols = kernel_amplitudes(red, s, np.array([1.0]), np.array([L.OK]))
     for name, _, order in order_columns(5):
         expect = dict((k, a) for k, a, _ in HARMONICS).get(order, 0.0)
         scale = 3.0 if name.startswith("force") else 1.0
@@ -60,18 +60,18 @@ def test_kernel_accumulator_matches_known_harmonics():
 def test_leaking_windows_give_nan_and_are_refused():
     """An odd window cannot hold the half orders, a hunting period of 3 cycles needs a
     multiple of 3 (6 for half orders); history spectra refuse bins off the grid."""
-    red = np.zeros((1, K.R_ORD0 + 8))
+    red = np.zeros((1, L.R_ORD0 + 8))
     s = Settings(orders=1)  # the window is the row's output points: R_N / points_per_cycle
 
     def window(cycles):
-        red[0, K.R_N] = cycles * s.points_per_cycle
+        red[0, L.R_N] = cycles * s.points_per_cycle
         return red
 
-    out = kernel_amplitudes(window(3), s, np.array([1.0]), np.array([K.OK]))
+    out = kernel_amplitudes(window(3), s, np.array([1.0]), np.array([L.OK]))
     assert np.isnan(out["dte_order_0_5"][0]) and out["dte_order_1"][0] == 0.0
-    out = kernel_amplitudes(window(4), s, np.array([3.0]), np.array([K.OK]))
+    out = kernel_amplitudes(window(4), s, np.array([3.0]), np.array([L.OK]))
     assert np.isnan(out["dte_order_1"][0]) and np.isnan(out["dte_order_0_5"][0])
-    out = kernel_amplitudes(window(6), s, np.array([3.0]), np.array([K.OK]))
+    out = kernel_amplitudes(window(6), s, np.array([3.0]), np.array([L.OK]))
     assert out["dte_order_1"][0] == 0.0 and out["dte_order_0_5"][0] == 0.0
     with pytest.raises(ValidationError, match="orders"):
         order_amplitudes(np.ones(150), 50, [0.5])  # 3 cycles

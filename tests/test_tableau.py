@@ -17,7 +17,7 @@ from scipy.integrate._ivp.rk import RK45, rk_step
 from scipy.linalg import expm
 
 from dytem_fast import simulate
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import rhs as KR, step as KS
 from dytem_fast.kernel import tableau
 from dytem_fast.kernel.pack import Settings, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
@@ -140,9 +140,9 @@ def linear_step(presets, Ref):
 def _kernel_step(d, h, rtol=1e-13, atol=1.0):
     Ks = np.zeros((7, 12))
     ynew, ytmp = np.zeros(12), np.zeros(12)
-    args = (d["p"], d["km"], d["xs"], d["period"], d["interp"], -math.inf, math.inf, 1)
-    K.rhs(0.0, d["y0"], Ks[0], *args)
-    err = K.dp_step(0.0, d["y0"], h, Ks, ynew, ytmp, *args, rtol, atol, 12)
+    args = (d["p"], (d["km"], d["xs"], d["period"], d["interp"], -math.inf, math.inf), 1)
+    KR.rhs(0.0, d["y0"], Ks[0], *args)
+    err = KS.dp_step(0.0, d["y0"], h, Ks, ynew, ytmp, *args, rtol, atol, 12)
     return ynew, Ks, err
 
 
@@ -155,8 +155,8 @@ def test_kernel_rhs_is_the_linear_model(linear_step):
     # to the largest term (k_m delta / m ~ 1e3 m/s^2 ...) the difference is round-off.
     d = linear_step
     dy = np.zeros(12)
-    K.rhs(0.0, d["y0"], dy, d["p"], d["km"], d["xs"], d["period"], d["interp"],
-          -math.inf, math.inf, 1)
+    KR.rhs(0.0, d["y0"], dy, d["p"], (d["km"], d["xs"], d["period"], d["interp"], -math.inf,
+                                      math.inf), 1)
     want = d["J"] @ (d["y0"] - d["y_eq"])
     assert np.allclose(dy, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(want)))
 
@@ -184,12 +184,12 @@ def test_dp_step_and_dense_against_scipy(linear_step):
     out = np.zeros(12)
     Q = Ksp.T @ RK45.P
     for theta in (0.0, 0.25, 0.5, 0.9, 1.0):
-        K.dense(theta, h, d["y0"], Ks, out)
+        KS.dense(theta, h, d["y0"], Ks, out)
         want = d["y0"] + h * Q @ (theta ** np.arange(1, 5))
         assert np.all(np.abs(out - want) <= 1e-12 * sc), theta
-    K.dense(0.0, h, d["y0"], Ks, out)
+    KS.dense(0.0, h, d["y0"], Ks, out)
     assert np.array_equal(out, d["y0"])
-    K.dense(1.0, h, d["y0"], Ks, out)  # theta = 1 is the step result
+    KS.dense(1.0, h, d["y0"], Ks, out)  # theta = 1 is the step result
     assert np.all(np.abs(out - ynew) <= 1e-13 * sc)
 
 
@@ -207,7 +207,7 @@ def test_dp_step_local_order(linear_step):
         ynew, Ks, err = _kernel_step(d, h, rtol=1e-13, atol=1.0)
         e_sol.append(np.max(np.abs(ynew - _exact(d, h)) / sc))
         e_est.append(err)
-        K.dense(0.5, h, d["y0"], Ks, out)
+        KS.dense(0.5, h, d["y0"], Ks, out)
         e_dense.append(np.max(np.abs(out - _exact(d, 0.5 * h)) / sc))
     slope = lambda e: np.polyfit(np.log(hs), np.log(e), 1)[0]  # noqa: E731
     print("local slopes (solution, estimate, dense):", slope(e_sol), slope(e_est), slope(e_dense))

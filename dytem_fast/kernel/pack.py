@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -306,11 +307,36 @@ def initial_state(system: GearSystem, settings: Settings) -> np.ndarray:
     return y
 
 
-def table_arrays(mesh: MeshTable):
+class PointTables(NamedTuple):
+    """A mesh table as the kernel's driver takes it (:func:`table_arrays`): a tuple, so
+    ``run_point(p, *tables, y0, ...)`` passes it as it always did."""
+
+    km: np.ndarray  #: mesh stiffness samples over one table period (N/m)
+    xs: np.ndarray  #: loaded static transmission error samples (m)
+    period: float  #: table period (mesh cycles)
+    interp: int  #: 0 linear, 1 previous-sample
+    bps: np.ndarray  #: positions of the table's jumps within a period (mesh cycles)
+    share: np.ndarray  #: load share of one tooth pair over its engagement [0, eps)
+    s1: np.ndarray  #: pinion root stress per unit load over the engagement (Pa/N)
+    s2: np.ndarray  #: gear root stress per unit load over the engagement (Pa/N)
+    eps: float  #: contact ratio (length of the engagement, mesh cycles)
+
+    def mesh(self, phi_lo: float = -math.inf, phi_hi: float = math.inf) -> tuple:
+        """The ``mesh`` tuple of the stepper's parts (kernel/rhs.py): the table read in
+        the breakpoint segment [phi_lo, phi_hi] (default: unclamped)."""
+        return (self.km, self.xs, self.period, self.interp, float(phi_lo), float(phi_hi))
+
+    def engagement(self, ext: np.ndarray) -> tuple:
+        """The ``eng`` tuple of kernel/output.py with the extremes array ``ext``."""
+        return (self.share, self.s1, self.s2, self.eps, ext)
+
+
+def table_arrays(mesh: MeshTable) -> PointTables:
     """(km, xs, period, interp code, breakpoints, share, sigma1, sigma2, eps) for the kernel."""
-    return (mesh.mesh_stiffness, mesh.static_te, float(mesh.period),
-            0 if mesh.interpolation == "linear" else 1, np.asarray(mesh.breakpoints, float),
-            mesh.load_share, mesh.stress_pinion, mesh.stress_gear, float(mesh.contact_ratio))
+    return PointTables(mesh.mesh_stiffness, mesh.static_te, float(mesh.period),
+                       0 if mesh.interpolation == "linear" else 1,
+                       np.asarray(mesh.breakpoints, float), mesh.load_share, mesh.stress_pinion,
+                       mesh.stress_gear, float(mesh.contact_ratio))
 
 
 @functools.lru_cache(maxsize=64)  # tables are immutable and hash by identity

@@ -1,0 +1,264 @@
+"""Contact switches inside a step: the event function, the probes of the dense output
+for an excursion that begins and ends within one step, the free-flight enclosure that
+proves a step needs no probes, and the location of the crossing (Illinois iteration).
+
+With ``locate=1`` each step is taken with the regime of its start frozen (the smooth
+extension of that branch); when the regime at the end differs, the crossing is located
+on the dense output and the integration restarts there in the new regime (L. F.
+Shampine, S. Thompson, Event location for ordinary differential equations, Comput.
+Math. Appl. 39 (2000) 43-54). The mesh force is continuous across the switch (both
+branches vanish on the switching surface) but has a kink there.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .jit import JIT
+from .layout import (METHOD_APPROX, P_B, P_CBAR, P_CM_COEF, P_CM_CONST, P_FMESH, P_KBAR,
+                     P_METHOD, P_R1, P_R2, P_W0)
+from .rhs import lookup, mesh_force, regime_of
+from .step import dense
+from .tableau import P
+
+
+@njit(**JIT)
+def exit_margin(reg, wd, wb):
+    """Signed distance inside regime ``reg`` (>= 0 inside): the event function."""
+    if reg == 1:
+        return wd
+    if reg == 3:
+        return -wb
+    return min(-wd, wb)
+
+
+@njit(inline="always", **JIT)
+def _bernstein(c0, k0, k1, k2, k3, k4, k5, k6, h):
+    """The degree-4 Bernstein coefficients (b0 .. b4) of the dense output of one linear
+    functional of the state over theta in [0, 1], c0 + h sum_s b_s(theta) k_s (k_s: the
+    functional of stage s; :func:`dense`): the quartic's power coefficients a_i, then
+    b_j = sum_{i<=j} C(j, i) / C(4, i) a_i (Farouki and Rajan, Comput. Aided Geom. Des. 4
+    (1987) 191-216)."""
+    a1 = h * (P[0][0] * k0 + P[1][0] * k1 + P[2][0] * k2 + P[3][0] * k3 + P[4][0] * k4
+              + P[5][0] * k5 + P[6][0] * k6)
+    a2 = h * (P[0][1] * k0 + P[1][1] * k1 + P[2][1] * k2 + P[3][1] * k3 + P[4][1] * k4
+              + P[5][1] * k5 + P[6][1] * k6)
+    a3 = h * (P[0][2] * k0 + P[1][2] * k1 + P[2][2] * k2 + P[3][2] * k3 + P[4][2] * k4
+              + P[5][2] * k5 + P[6][2] * k6)
+    a4 = h * (P[0][3] * k0 + P[1][3] * k1 + P[2][3] * k2 + P[3][3] * k3 + P[4][3] * k4
+              + P[5][3] * k5 + P[6][3] * k6)
+    b1 = c0 + 0.25 * a1
+    b2 = c0 + 0.5 * a1 + a2 / 6.0
+    b3 = c0 + 0.75 * a1 + 0.5 * a2 + 0.25 * a3
+    b4 = c0 + a1 + a2 + a3 + a4
+    return c0, b1, b2, b3, b4
+
+
+@njit(inline="always", **JIT)
+def _poly_range(c0, k0, k1, k2, k3, k4, k5, k6, h):
+    """Enclosure [lo, hi] of that dense output over the step: the range of its Bernstein
+    coefficients (the polynomial lies in their convex hull)."""
+    b0, b1, b2, b3, b4 = _bernstein(c0, k0, k1, k2, k3, k4, k5, k6, h)
+    return min(b0, b1, b2, b3, b4), max(b0, b1, b2, b3, b4)
+
+
+@njit(inline="always", **JIT)
+def _table_range(phi_a, phi_b, mesh):
+    """(k_lo, k_hi, x_lo, x_hi): the range of the mesh table over mesh positions
+    [phi_a, phi_b] (the end values and every sample in between); its segment unused."""
+    km, xs, period = mesh[0], mesh[1], mesh[2]
+    k_lo, x_lo = lookup(phi_a, mesh)
+    k_hi, x_hi = k_lo, x_lo
+    kb, xb = lookup(phi_b, mesh)
+    k_lo = min(k_lo, kb)
+    k_hi = max(k_hi, kb)
+    x_lo = min(x_lo, xb)
+    x_hi = max(x_hi, xb)
+    n = km.size
+    ua = phi_a / period * n
+    ub = phi_b / period * n
+    # from the sample at or below phi_a: lookup reduces phi by the period first, and far
+    # out in time the two roundings may disagree on a sample boundary
+    i0 = int(math.floor(ua))
+    i1 = int(math.floor(ub))
+    if i1 - i0 + 1 >= n:
+        i0 = 0
+        i1 = n - 1
+    for i in range(i0, i1 + 1):
+        j = i % n
+        k_lo = min(k_lo, km[j])
+        k_hi = max(k_hi, km[j])
+        x_lo = min(x_lo, xs[j])
+        x_hi = max(x_hi, xs[j])
+    return k_lo, k_hi, x_lo, x_hi
+
+
+@njit(inline="always", **JIT)
+def free_flight_clear(t, h, y, ks, p, mesh):
+    """True when the step from (t, y) of length h provably stays in free flight: an
+    interval enclosure of W_drive (< 0) and W_back (> 0) over the whole step, from the
+    Bernstein range of the dense output of the mesh deflection and its rate and the
+    table's range over the step (W = W0 + k (delta - x_s) + c delta', MODEL.md section
+    3). Where it holds, in-step probes could find no contact, so they are skipped (the
+    results are the same to the bit)."""
+    r1 = p[P_R1]
+    r2 = p[P_R2]
+    # the deflection delta = r1 y2 - r2 y4 + y10 - y8 and its rate (y3, y5, y11, y9), at
+    # the step start and for each stage (unrolled: a loop over the stages with the dense
+    # coefficients as an array made separated runs 5-8 % slower)
+    d0 = r1 * y[2] - r2 * y[4] + y[10] - y[8]
+    v0 = r1 * y[3] - r2 * y[5] + y[11] - y[9]
+    dk0 = r1 * ks[0, 2] - r2 * ks[0, 4] + ks[0, 10] - ks[0, 8]
+    dk1 = r1 * ks[1, 2] - r2 * ks[1, 4] + ks[1, 10] - ks[1, 8]
+    dk2 = r1 * ks[2, 2] - r2 * ks[2, 4] + ks[2, 10] - ks[2, 8]
+    dk3 = r1 * ks[3, 2] - r2 * ks[3, 4] + ks[3, 10] - ks[3, 8]
+    dk4 = r1 * ks[4, 2] - r2 * ks[4, 4] + ks[4, 10] - ks[4, 8]
+    dk5 = r1 * ks[5, 2] - r2 * ks[5, 4] + ks[5, 10] - ks[5, 8]
+    dk6 = r1 * ks[6, 2] - r2 * ks[6, 4] + ks[6, 10] - ks[6, 8]
+    d_lo, d_hi = _poly_range(d0, dk0, dk1, dk2, dk3, dk4, dk5, dk6, h)
+    vk0 = r1 * ks[0, 3] - r2 * ks[0, 5] + ks[0, 11] - ks[0, 9]
+    vk1 = r1 * ks[1, 3] - r2 * ks[1, 5] + ks[1, 11] - ks[1, 9]
+    vk2 = r1 * ks[2, 3] - r2 * ks[2, 5] + ks[2, 11] - ks[2, 9]
+    vk3 = r1 * ks[3, 3] - r2 * ks[3, 5] + ks[3, 11] - ks[3, 9]
+    vk4 = r1 * ks[4, 3] - r2 * ks[4, 5] + ks[4, 11] - ks[4, 9]
+    vk5 = r1 * ks[5, 3] - r2 * ks[5, 5] + ks[5, 11] - ks[5, 9]
+    vk6 = r1 * ks[6, 3] - r2 * ks[6, 5] + ks[6, 11] - ks[6, 9]
+    v_lo, v_hi = _poly_range(v0, vk0, vk1, vk2, vk3, vk4, vk5, vk6, h)
+    fm = p[P_FMESH]
+    phi_lo, phi_hi = mesh[4], mesh[5]
+    phi_a = min(max(fm * t, phi_lo), phi_hi)
+    phi_b = min(max(fm * (t + h), phi_lo), phi_hi)
+    k_lo, k_hi, x_lo, x_hi = _table_range(phi_a, phi_b, mesh)
+    if p[P_METHOD] == METHOD_APPROX:
+        k_lo = p[P_KBAR]
+        k_hi = k_lo
+        c_lo = p[P_CBAR]
+        c_hi = c_lo
+    elif p[P_CM_CONST] >= 0.0:
+        c_lo = p[P_CM_CONST]
+        c_hi = c_lo
+    else:
+        c_lo = p[P_CM_COEF] * math.sqrt(k_lo)
+        c_hi = p[P_CM_COEF] * math.sqrt(k_hi)
+    if k_lo <= 0.0 or c_lo < 0.0:
+        return False
+    w0 = p[P_W0]
+    # a step this close to a surface is probed: 1e-9 W0, plus the round-off of the probes'
+    # own evaluation of delta and delta' from large states (the angles grow with time)
+    mag_d = abs(r1 * y[2]) + abs(r2 * y[4]) + abs(y[8]) + abs(y[10]) + (d_hi - d_lo)
+    mag_v = abs(r1 * y[3]) + abs(r2 * y[5]) + abs(y[9]) + abs(y[11]) + (v_hi - v_lo)
+    tol = 1e-9 * w0 + 1e-14 * (k_hi * mag_d + c_hi * mag_v)
+    # W_drive < 0 everywhere: its upper bound (k, c > 0 multiply the upper ends)
+    g_hi = d_hi - x_lo
+    wd_hi = w0 + g_hi * (k_hi if g_hi > 0.0 else k_lo) + v_hi * (c_hi if v_hi > 0.0 else c_lo)
+    if not wd_hi < -tol:
+        return False
+    # W_back = W_drive + k b > 0 everywhere: its lower bound
+    g_lo = d_lo - x_hi + p[P_B]
+    wb_lo = w0 + g_lo * (k_lo if g_lo > 0.0 else k_hi) + v_lo * (c_lo if v_lo > 0.0 else c_hi)
+    return wb_lo > tol
+
+
+#: Probes of the dense output inside each step for a regime change that begins and ends
+#: within the step: many in free flight (where steps grow long: the motion is smooth and
+#: the error estimate small), one in contact (steps are bounded by the mesh oscillation).
+#: None in free flight where :func:`free_flight_clear` proves the step stays there.
+N_PROBE_FREE = 7
+N_PROBE_CONTACT = 1
+#: ... and none in contact when the step starts and ends deeper inside the regime than
+#: this fraction of W0 (a swing of the mesh force out and back within one accepted step
+#: would be far beyond what the error control lets through).
+PROBE_SKIP = 0.25
+
+
+@njit(inline="always", **JIT)
+def step_end_force(t, h_try, t_new, ynew, p, mesh, wd7, wb7):
+    """(W_drive, W_back) at the end (t_new, ynew) of the step of length h_try from t: the
+    FSAL stage's (wd7, wb7) where the step ends at its own time t + h_try, else (a step
+    ended on a breakpoint or at the end: t_new may differ by round-off) evaluated."""
+    if t_new == t + h_try:
+        return wd7, wb7
+    wd1, wb1, _, _ = mesh_force(t_new, ynew, p, mesh)
+    return wd1, wb1
+
+
+@njit(inline="always", **JIT)
+def probe_count(lock, reg1, g_start, gb, g_skip, t, h, y, ks, p, mesh):
+    """How many probes of the dense output the step from (t, y) of length h needs, in
+    frozen regime ``lock`` (its end in regime reg1 at exit margin gb; g_start the margin
+    at the start, < 0 unknown): none in free flight where :func:`free_flight_clear`
+    proves it, none in contact deep inside the regime at both ends (margin >= g_skip)."""
+    if lock == 2:
+        if reg1 == 2 and free_flight_clear(t, h, y, ks, p, mesh):
+            return 0  # provably no contact within the step
+        return N_PROBE_FREE
+    if g_start < g_skip or gb < g_skip:
+        return N_PROBE_CONTACT
+    return 0  # deep inside contact at both ends: no excursion out and back within a step
+
+
+@njit(inline="always", **JIT)
+def first_exit(lock, wd1, wb1, g_start, g_skip, t, h, y, ks, ytmp, p, mesh):
+    """(ta, ga, tb, gb, reg1): the first point of the step (fraction tb of h, exit margin
+    gb < 0 there, regime reg1) outside the frozen regime ``lock``: the first probe of the
+    dense output inside the step that is (an excursion may begin and end within one
+    step: a back-side impact inside a long free-flight step), else the step end (tb =
+    1, the branches wd1, wb1 there); ta, ga the last probe inside (ta = 0: none)."""
+    reg1 = regime_of(wd1, wb1)
+    gb = exit_margin(lock, wd1, wb1)
+    tb = 1.0
+    ta = 0.0
+    ga = 0.0  # exit margin at ta when ta > 0 (the last probe inside)
+    n_probe = probe_count(lock, reg1, g_start, gb, g_skip, t, h, y, ks, p, mesh)
+    for q in range(1, n_probe + 1):
+        th = q / (n_probe + 1.0)
+        dense(th, h, y, ks, ytmp)
+        wdm, wbm, _, _ = mesh_force(t + th * h, ytmp, p, mesh)
+        gm = exit_margin(lock, wdm, wbm)
+        if gm < 0.0:
+            tb = th
+            gb = gm
+            reg1 = regime_of(wdm, wbm)
+            break
+        ta = th
+        ga = gm
+    return ta, ga, tb, gb, reg1
+
+
+@njit(inline="always", **JIT)
+def locate_crossing(lock, ta, ga, tb, gb, reg_b, t, h, y, ks, ytmp, p, mesh):
+    """(theta, regime): the crossing out of the frozen regime ``lock`` on the dense output
+    of the step, bracketed by ta (inside, exit margin ga >= 0) and tb (outside, gb < 0,
+    regime reg_b), by the Illinois variant of regula falsi (M. Dowell, P. Jarratt, BIT
+    11 (1971) 168-174): theta the first point known to lie outside, and its regime."""
+    side = 0
+    for _ in range(60):
+        if tb - ta <= 1e-13:
+            break
+        if ga == gb:
+            tm = 0.5 * (ta + tb)
+        else:
+            tm = (ta * gb - tb * ga) / (gb - ga)
+        if tm <= ta or tm >= tb:
+            tm = 0.5 * (ta + tb)
+        dense(tm, h, y, ks, ytmp)
+        wdm, wbm, _, _ = mesh_force(t + tm * h, ytmp, p, mesh)
+        gm = exit_margin(lock, wdm, wbm)
+        if gm >= 0.0:
+            ta = tm
+            ga = gm
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        else:
+            tb = tm
+            gb = gm
+            reg_b = regime_of(wdm, wbm)
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        if abs(gm) <= 1e-12 * p[P_W0]:
+            break
+    return tb, reg_b
