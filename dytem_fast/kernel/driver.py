@@ -121,17 +121,33 @@ def run_point_as(spec, params, km, xs, period, interp, bps, share, s1, s2, eps, 
     non-zero ends the run with INTERRUPTED (Ctrl-C inside one long point; issue 15).
     """
     literally(spec)
+    # the work arrays, allocated here once per run: march() below is compiled without
+    # Numba's reference-counted runtime (jit.JIT), so the tuples of arrays its helpers
+    # pass (mesh, eng) cost no reference counting in the stepping loop; measured 1.7x
+    # faster whole runs than the same loop in this function (issue 13)
+    work = (np.empty((7, 12)), np.empty(12), np.empty(12), np.empty(12), np.empty(12),
+            np.empty((6, ppc)))
+    table = (km, xs, period, interp, bps, share, s1, s2, eps)
+    run = (n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps, locate,
+           use_bp)
+    return march(spec, params, table, y0, run, red, hist, stop, work)
+
+
+@njit(**JIT)
+def march(spec, params, table, y0, run, red, hist, stop, work):
+    """The stepping loop of :func:`run_point_as`: ``table`` = (km, xs, period, interp,
+    bps, share, s1, s2, eps), ``run`` = (n_settle, n_record, ppc, fixed, substeps, rtol,
+    atol, hmax, max_steps, locate, use_bp), ``work`` = the arrays it writes (stages ks,
+    y, ynew, ytmp, f1, engagement extremes ext[6, ppc]); returns the status code."""
+    literally(spec)
     if spec == SPEC_DYTEM_STE:
         p = params_tuple_dytem_ste(params)
     else:
         p = params_tuple(params)
+    km, xs, period, interp, bps, share, s1, s2, eps = table
+    n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax, max_steps, locate, use_bp = run
+    ks, y, ynew, ytmp, f1, ext = work
     n = 12
-    ks = np.empty((7, n))
-    y = np.empty(n)
-    ynew = np.empty(n)
-    ytmp = np.empty(n)
-    f1 = np.empty(n)
-    ext = np.empty((6, ppc))
     engagement_extremes(share, s1, s2, eps, ppc, ext)
     reset_reductions(red)
     # states in the error norm: those that move (the others stay exactly at y0)
