@@ -2,7 +2,7 @@
 (bench_kernel) and baselines (bench_poincare): the package itself is untouched.
 
 The kernel is split over several modules (dytem_fast/kernel/: jit, layout, rhs, step,
-output, events, driver; dopri5 re-exports them), and an edit names the file it applies
+output, events, driver, blocks; dopri5 re-exports them), and an edit names the file it applies
 to. Numba's cache does not follow edits across modules, so a copy is either compiled
 without the cache or lives in a folder named by the hash of its edited source.
 """
@@ -20,7 +20,7 @@ from dytem_fast.kernel import dopri5 as K
 SOURCE = Path(K.__file__).parent
 #: the kernel's files a copy takes (the packing layer above it is not part of the copy)
 FILES = ("__init__.py", "dopri5.py", "jit.py", "layout.py", "tableau.py", "rhs.py", "step.py",
-         "output.py", "events.py", "driver.py")
+         "output.py", "events.py", "driver.py", "blocks.py")
 
 
 def edited_sources(edits, regex: bool = False) -> dict[str, str] | None:

@@ -12,7 +12,7 @@ Before issue 13 each process compiled the driver four times (both specialisation
 for the read-only mesh tables that simulate passes and once for the writable tables of
 the block driver); now at most twice, and once where only one model/method is run.
 Quick mode (CI, after the tests filled the package's cache): only the signature count of
-a cached process, which must be one per dispatcher.
+a cached process, which must be one per entry and per driver specialisation.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ for name, fn in steps:
 out["total"] = cpu() - t0
 out["signatures"] = {n: len(getattr(K, n).signatures) for n in dir(K)
                      if hasattr(getattr(K, n), "signatures") and getattr(K, n).signatures}
+out["specialisations"] = len({str(s[0]) for s in K.run_point_as.signatures})
 print(json.dumps(out))
 """
 
@@ -61,7 +62,7 @@ def main(quick: bool = False) -> C.Report:
         out = C.last_json_line(proc)
         res[label] = out
         rows.append({"process": label, **{f"{k} CPU s": out.get(k) for k in STEPS},
-                     "most signatures": max(out["signatures"].values())})
+                     "driver specialisations": out["specialisations"]})
         return out
 
     if quick:
@@ -79,9 +80,17 @@ def main(quick: bool = False) -> C.Report:
         out = cold
     rep.table("Fresh interpreters (process CPU seconds of each first call)", rows)
     rep.data.update(res)
-    worst = max(out["signatures"].values())
-    rep.target("compiled signatures per kernel dispatcher (most)", worst, 1, higher=False,
-               gross=2, detail=", ".join(f"{k} {v}" for k, v in out["signatures"].items() if v > 1))
+    # the entries compile once each; the driver and its loop once per specialisation
+    # (the helpers below them may have a few: ``record`` is reached with three sets of
+    # argument types, as before issue 13)
+    entries = {k: v for k, v in out["signatures"].items()
+               if k.startswith(("run_point_", "run_block_"))}
+    entries.update({k: out["signatures"][k] - out["specialisations"]
+                    + 1 for k in ("run_point_as", "march") if k in out["signatures"]})
+    worst = max(entries.values())
+    rep.target("compiled signatures per kernel entry (per specialisation; most)", worst, 1,
+               higher=False, gross=2,
+               detail=", ".join(f"{k} {v}" for k, v in out["signatures"].items() if v > 1))
     return rep
 
 

@@ -8,7 +8,7 @@ import os
 import numpy as np
 
 from dytem_fast import simulate, sweep
-from dytem_fast.kernel import driver, jit, layout as L
+from dytem_fast.kernel import blocks, driver, jit, layout as L
 
 
 def test_every_slot_has_one_name():
@@ -40,7 +40,7 @@ def test_one_signature_per_entry(presets):
     simulate(presets["A"], 9000.0, settle_cycles=1, record_cycles=1, history=False)
     sweep({"A": presets["A"]}, [9000.0], settle_cycles=1, record_cycles=1, threads=1)
     assert len(driver.run_point_dytem_ste.signatures) == 1
-    assert len(driver.run_block_dytem_ste.signatures) == 1
+    assert len(blocks.run_block_dytem_ste.signatures) == 1
     specs = [sig[0] for sig in driver.run_point_as.signatures]
     assert len(specs) == len(set(specs))  # one compile per specialisation
 

@@ -8,16 +8,18 @@ was split into (issue 13). New code imports from those:
   segments;
 * ``output``: output recording into the reductions and the history;
 * ``events``: contact switches inside a step (probes, free-flight enclosure, Illinois);
-* ``driver``: ``run_point`` / ``run_point_as`` / ``run_block``.
+* ``driver``: the stepping loop, ``run_point`` / ``run_point_as``;
+* ``blocks``: ``run_block`` (the block drivers of sweep threads).
 """
 
 # moved to the modules above; kept for callers until issue 13 lands
+from .blocks import (block_point, run_block, run_block_any, run_block_dytem_ste,  # noqa: F401
+                     run_block_mixed, store_row)
 from .driver import *  # noqa: F401,F403
-from .driver import (SPEC_ANY, SPEC_DYTEM_STE, accept_state, block_point, first_stage,  # noqa: F401
-                     is_dytem_ste, params_tuple, params_tuple_dytem_ste, readonly,
-                     regime_after, run_block, run_block_any, run_block_dytem_ste,
-                     run_block_mixed, run_point, run_point_any, run_point_as,
-                     run_point_dytem_ste, run_point_jit, store_row)
+from .driver import (SPEC_ANY, SPEC_DYTEM_STE, accept_state, first_stage, is_dytem_ste,  # noqa: F401
+                     march, params_tuple, params_tuple_dytem_ste, readonly, regime_after,
+                     run_point, run_point_any, run_point_as, run_point_dytem_ste,
+                     run_point_jit)
 from .events import (N_PROBE_CONTACT, N_PROBE_FREE, PROBE_SKIP, _bernstein,  # noqa: F401
                      _poly_range, _table_range, exit_margin, first_exit, free_flight_clear,
                      locate_crossing, probe_count, step_end_force)

@@ -1,7 +1,8 @@
 """The drivers: one operating point integrated over its settling and recording windows
-(:func:`run_point_as`, built from the named parts of the other kernel modules), its
-entry points (:func:`run_point` from Python, one jitted entry per compiled
-specialisation), and the block drivers that sweep threads call (:func:`run_block`).
+(:func:`run_point_as` around the stepping loop :func:`march`, built from the named parts
+of the other kernel modules) and its entry points (:func:`run_point` from Python, one
+jitted entry per compiled specialisation). The block drivers that sweep threads call
+are in blocks.py.
 
 Kernels are pure functions of float64 arrays and scalars, allocate only once per
 trajectory, never raise, and return an integer status (layout.OK, MAX_STEPS,
@@ -25,7 +26,7 @@ from numba import literally, njit
 from .events import PROBE_SKIP, exit_margin, first_exit, locate_crossing, step_end_force
 from .jit import JIT, JIT_ALLOC
 from .layout import (INTERRUPTED, MAX_STEPS, METHOD_STE, MODEL_DYTE, MODEL_DYTEM, MODEL_QSB,
-                     N_HIST, N_PARAMS, NON_FINITE, OK, P_FMESH, P_METHOD, P_MODEL, P_W0,
+                     NON_FINITE, OK, P_FMESH, P_METHOD, P_MODEL, P_W0,
                      STEP_UNDERFLOW, STOP_POLL)
 from .output import (engagement_extremes, record, record_inside, reset_reductions,
                      store_counters)
@@ -302,7 +303,7 @@ def march(spec, params, table, y0, run, red, hist, stop, work):
     return status
 
 
-# ================================================================== the driver
+# ================================================================== entry points
 # Entry points. Each specialisation of the driver (``run_point_as``) takes a minute of cold
 # compile, so a process compiles only those it calls: one jitted entry per specialisation,
 # and a Python ``run_point`` that picks it (a jitted dispatcher would compile both). The
@@ -382,133 +383,3 @@ def run_point(params, km, xs, period, interp, bps, share, s1, s2, eps, y0,
                  np.array(y0, dtype=np.float64), int(n_settle), int(n_record), int(ppc),
                  int(fixed), int(substeps), float(rtol), float(atol), float(hmax),
                  int(max_steps), int(locate), int(use_bp), red, hist, stop)
-
-
-# ============================================================ sweep drivers
-@njit(inline="always", **JIT_ALLOC)
-def block_point(i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-                periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-                hmax_cycles):
-    """Grid point i's inputs for :func:`run_point_as`: writes its parameter row into ``p``
-    (variant row with P_FMESH = fmesh[i]); returns (km, xs, period, interp, bps, share,
-    s1, s2, eps, y0, hmax) as views of the concatenated tables."""
-    v = variant[i]
-    for r in range(N_PARAMS):
-        p[r] = vparams[v, r]
-    p[P_FMESH] = fmesh[i]
-    tb = vtable_id[v]
-    o = tab_off[tb]
-    nt = tab_n[tb]
-    bo = bp_off[tb]
-    eo = eng_off[tb]
-    ne = eng_n[tb]
-    return (km_all[o:o + nt], xs_all[o:o + nt], periods[tb], interps[tb],
-            bp_all[bo:bo + bp_n[tb]], eng_all[0, eo:eo + ne], eng_all[1, eo:eo + ne],
-            eng_all[2, eo:eo + ne], eps_all[tb], vy0s[v], hmax_cycles / fmesh[i])
-
-
-@njit(inline="always", **JIT_ALLOC)
-def store_row(red, red_out, i):
-    for r in range(red.size):
-        red_out[i, r] = red[r]
-
-
-@njit(**JIT_ALLOC)
-def run_block_dytem_ste(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-                        periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-                        n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
-                        locate, use_bp, red_out, status_out, stop):
-    """:func:`run_block` where every point has the full model and the STE method."""
-    nh = np.empty((0, N_HIST))
-    p = np.empty(N_PARAMS)
-    # this thread's own: the kernel updates it at every output point, and rows of red_out
-    # next to each other may be another thread's (false sharing)
-    red = np.empty(red_out.shape[1])
-    for q in range(points.size):
-        i = points[q]
-        km, xs, period, interp, bps, share, s1, s2, eps, y0, hmax = block_point(
-            i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-            periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-            hmax_cycles)
-        status_out[i] = run_point_dytem_ste(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
-                              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
-                              max_steps, locate, use_bp, red, nh, stop)
-        store_row(red, red_out, i)
-
-
-@njit(**JIT_ALLOC)
-def run_block_any(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-                  periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-                  n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
-                  locate, use_bp, red_out, status_out, stop):
-    """:func:`run_block` where no point has both the full model and the STE method."""
-    nh = np.empty((0, N_HIST))
-    p = np.empty(N_PARAMS)
-    # this thread's own: the kernel updates it at every output point, and rows of red_out
-    # next to each other may be another thread's (false sharing)
-    red = np.empty(red_out.shape[1])
-    for q in range(points.size):
-        i = points[q]
-        km, xs, period, interp, bps, share, s1, s2, eps, y0, hmax = block_point(
-            i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-            periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-            hmax_cycles)
-        status_out[i] = run_point_any(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
-                              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
-                              max_steps, locate, use_bp, red, nh, stop)
-        store_row(red, red_out, i)
-
-
-@njit(**JIT_ALLOC)
-def run_block_mixed(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-                    periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-                    n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
-                    locate, use_bp, red_out, status_out, stop):
-    """:func:`run_block` where the points need both drivers."""
-    nh = np.empty((0, N_HIST))
-    p = np.empty(N_PARAMS)
-    # this thread's own: the kernel updates it at every output point, and rows of red_out
-    # next to each other may be another thread's (false sharing)
-    red = np.empty(red_out.shape[1])
-    for q in range(points.size):
-        i = points[q]
-        km, xs, period, interp, bps, share, s1, s2, eps, y0, hmax = block_point(
-            i, p, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-            periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-            hmax_cycles)
-        status_out[i] = run_point_jit(p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
-                              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax,
-                              max_steps, locate, use_bp, red, nh, stop)
-        store_row(red, red_out, i)
-
-
-_BLOCK_DRIVERS = {"dytem_ste": run_block_dytem_ste, "any": run_block_any,
-                  "mixed": run_block_mixed}
-
-
-def run_block(points, variant, fmesh, vparams, vy0s, vtable_id, km_all, xs_all, tab_off, tab_n,
-              periods, interps, bp_all, bp_off, bp_n, eng_all, eng_off, eng_n, eps_all,
-              n_settle, n_record, ppc, fixed, substeps, rtol, atol, hmax_cycles, max_steps,
-              locate, use_bp, red_out, status_out, stop):
-    """Run the grid points listed in ``points`` one after the other (GIL released).
-
-    Point i is system variant ``v = variant[i]`` at mesh frequency ``fmesh[i]``: parameter
-    row ``vparams[v]`` with P_FMESH = fmesh[i], initial state ``vy0s[v]``, mesh table
-    ``vtable_id[v]`` (tables concatenated in ``*_all`` with offsets and sizes). Each point
-    writes only its own rows of ``red_out`` and ``status_out``: threads running disjoint
-    blocks never share an output element, so results do not depend on the thread count
-    or on the blocking.
-
-    Picks the block driver that compiles only the point drivers its points need, and
-    passes the tables read-only (the types :func:`run_point` passes; see the comment
-    there).
-    """
-    used = np.asarray(vparams)[np.unique(np.asarray(variant)[np.asarray(points)])]
-    special = (used[:, P_MODEL] == MODEL_DYTEM) & (used[:, P_METHOD] == METHOD_STE)
-    kind = "dytem_ste" if special.all() else ("any" if not special.any() else "mixed")
-    _BLOCK_DRIVERS[kind](
-        points, variant, fmesh, vparams, vy0s, vtable_id, readonly(km_all), readonly(xs_all),
-        tab_off, tab_n, periods, interps, readonly(bp_all), bp_off, bp_n, readonly(eng_all),
-        eng_off, eng_n, eps_all, int(n_settle), int(n_record), int(ppc), int(fixed),
-        int(substeps), float(rtol), float(atol), float(hmax_cycles), int(max_steps),
-        int(locate), int(use_bp), red_out, status_out, stop)

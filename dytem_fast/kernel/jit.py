@@ -40,7 +40,7 @@ if BOUNDSCHECK:
 #: the kernel modules whose code or constants the jitted functions compile in (Numba
 #: freezes module-level constants such as the layouts and the tableau)
 KERNEL_FILES = ("jit.py", "layout.py", "tableau.py", "rhs.py", "step.py", "output.py",
-                "events.py", "driver.py")
+                "events.py", "driver.py", "blocks.py")
 
 
 def sync_cache_stamps(folder: Path = Path(__file__).resolve().parent) -> None:

@@ -224,6 +224,11 @@ class Settings:
         return 20000 * self.total_cycles
 
 
+# the kernel's codes and offsets by name (layout.py imports no numba); this part of the
+# module reads them from there, not through dopri5
+from . import layout as L  # noqa: E402
+
+
 def check_rpm(rpm) -> float:
     if isinstance(rpm, bool) or not isinstance(rpm, (int, float, np.integer, np.floating)):
         raise ValidationError("rpm", rpm, "must be a number (pinion speed, rev/min)")
@@ -252,32 +257,32 @@ def check_quasi_static(system: GearSystem, rpm_max: float, settings: Settings) -
 def params_vector(system: GearSystem, rpm: float, settings: Settings) -> np.ndarray:
     """The kernel's parameter vector (layout ``dopri5.P_*``), SI units."""
     s = system
-    p = np.zeros(K.N_PARAMS)
-    p[K.P_ID], p[K.P_I1], p[K.P_I2], p[K.P_IL] = (s.inertia_drive, s.inertia_pinion,
+    p = np.zeros(L.N_PARAMS)
+    p[L.P_ID], p[L.P_I1], p[L.P_I2], p[L.P_IL] = (s.inertia_drive, s.inertia_pinion,
                                                   s.inertia_gear, s.inertia_load)
-    p[K.P_M1], p[K.P_M2] = s.mass_pinion, s.mass_gear
-    p[K.P_R1], p[K.P_R2] = s.base_radius_pinion, s.base_radius_gear
-    p[K.P_KT1], p[K.P_KT2] = s.shaft_stiffness_pinion, s.shaft_stiffness_gear
-    p[K.P_CT1], p[K.P_CT2] = s.shaft_damping_values
-    p[K.P_K1], p[K.P_K2] = s.bearing_stiffness_pinion, s.bearing_stiffness_gear
-    p[K.P_C1], p[K.P_C2] = s.bearing_damping_pinion, s.bearing_damping_gear
-    p[K.P_TD], p[K.P_TL] = s.drive_torque, s.load_torque_value
-    p[K.P_W0] = s.static_load
-    p[K.P_B] = s.backlash
+    p[L.P_M1], p[L.P_M2] = s.mass_pinion, s.mass_gear
+    p[L.P_R1], p[L.P_R2] = s.base_radius_pinion, s.base_radius_gear
+    p[L.P_KT1], p[L.P_KT2] = s.shaft_stiffness_pinion, s.shaft_stiffness_gear
+    p[L.P_CT1], p[L.P_CT2] = s.shaft_damping_values
+    p[L.P_K1], p[L.P_K2] = s.bearing_stiffness_pinion, s.bearing_stiffness_gear
+    p[L.P_C1], p[L.P_C2] = s.bearing_damping_pinion, s.bearing_damping_gear
+    p[L.P_TD], p[L.P_TL] = s.drive_torque, s.load_torque_value
+    p[L.P_W0] = s.static_load
+    p[L.P_B] = s.backlash
     me = s.mesh_mass
-    p[K.P_CM_COEF] = 2.0 * s.mesh_damping_ratio * math.sqrt(me)
-    p[K.P_CM_CONST] = -1.0 if s.mesh_damping is None else s.mesh_damping
+    p[L.P_CM_COEF] = 2.0 * s.mesh_damping_ratio * math.sqrt(me)
+    p[L.P_CM_CONST] = -1.0 if s.mesh_damping is None else s.mesh_damping
     kbar = s.mesh.mean_compliance_stiffness
-    p[K.P_KBAR] = kbar
-    p[K.P_CBAR] = s.mesh_damping if s.mesh_damping is not None else 2.0 * s.mesh_damping_ratio * math.sqrt(me * kbar)
-    p[K.P_FMESH] = s.mesh_frequency(rpm)
-    p[K.P_METHOD] = METHODS[settings.method]
-    p[K.P_MODEL] = MODELS[settings.model]
-    for j, i in ((K.P_JD, K.P_ID), (K.P_J1, K.P_I1), (K.P_J2, K.P_I2), (K.P_JL, K.P_IL),
-                 (K.P_N1, K.P_M1), (K.P_N2, K.P_M2)):
+    p[L.P_KBAR] = kbar
+    p[L.P_CBAR] = s.mesh_damping if s.mesh_damping is not None else 2.0 * s.mesh_damping_ratio * math.sqrt(me * kbar)
+    p[L.P_FMESH] = s.mesh_frequency(rpm)
+    p[L.P_METHOD] = METHODS[settings.method]
+    p[L.P_MODEL] = MODELS[settings.model]
+    for j, i in ((L.P_JD, L.P_ID), (L.P_J1, L.P_I1), (L.P_J2, L.P_I2), (L.P_JL, L.P_IL),
+                 (L.P_N1, L.P_M1), (L.P_N2, L.P_M2)):
         p[j] = 1.0 / p[i]
     if settings.model == "dytem-qs":
-        p[K.P_QB] = 1.0 / s.bearing_stiffness_pinion + 1.0 / s.bearing_stiffness_gear
+        p[L.P_QB] = 1.0 / s.bearing_stiffness_pinion + 1.0 / s.bearing_stiffness_gear
     return p
 
 
@@ -359,41 +364,41 @@ def metrics_from_reductions(red: np.ndarray, status: np.ndarray, w0: np.ndarray,
     """Vectorised over rows: ``red`` (n, N_RED), ``status`` (n,), ``w0`` (n,) in N,
     ``static`` (n, 3) from :func:`static_maxima`. Failed points get NaN metrics."""
     red = np.atleast_2d(red)
-    n = red[:, K.R_N]
-    ok = np.asarray(status) == K.OK
+    n = red[:, L.R_N]
+    ok = np.asarray(status) == L.OK
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean_x = red[:, K.R_SUM_X] / n
-        var = np.maximum(red[:, K.R_SUM_X2] / n - mean_x ** 2, 0.0)
-        change = np.maximum(np.abs(red[:, K.R_MAX_W] - red[:, K.R_PRE_MAX_W]),
-                            np.abs(red[:, K.R_MIN_W] - red[:, K.R_PRE_MIN_W])) / w0
+        mean_x = red[:, L.R_SUM_X] / n
+        var = np.maximum(red[:, L.R_SUM_X2] / n - mean_x ** 2, 0.0)
+        change = np.maximum(np.abs(red[:, L.R_MAX_W] - red[:, L.R_PRE_MAX_W]),
+                            np.abs(red[:, L.R_MIN_W] - red[:, L.R_PRE_MIN_W])) / w0
         out = {
-            "df_pinion": red[:, K.R_MAX_S1] / (w0 * static[:, 1]),
-            "df_gear": red[:, K.R_MAX_S2] / (w0 * static[:, 2]),
-            "df_force": red[:, K.R_MAX_PAIR] / (w0 * static[:, 0]),
-            "max_mesh_force": red[:, K.R_MAX_W].copy(),
-            "min_mesh_force": red[:, K.R_MIN_W].copy(),
-            "mean_mesh_force": red[:, K.R_SUM_W] / n,
-            "dte_pp": red[:, K.R_MAX_X] - red[:, K.R_MIN_X],
+            "df_pinion": red[:, L.R_MAX_S1] / (w0 * static[:, 1]),
+            "df_gear": red[:, L.R_MAX_S2] / (w0 * static[:, 2]),
+            "df_force": red[:, L.R_MAX_PAIR] / (w0 * static[:, 0]),
+            "max_mesh_force": red[:, L.R_MAX_W].copy(),
+            "min_mesh_force": red[:, L.R_MIN_W].copy(),
+            "mean_mesh_force": red[:, L.R_SUM_W] / n,
+            "dte_pp": red[:, L.R_MAX_X] - red[:, L.R_MIN_X],
             "dte_rms": np.sqrt(var),
-            "max_bearing_force_pinion": red[:, K.R_MAX_FB1].copy(),
-            "max_bearing_force_gear": red[:, K.R_MAX_FB2].copy(),
-            "max_shaft_torque_pinion": red[:, K.R_MAX_T1].copy(),
-            "max_shaft_torque_gear": red[:, K.R_MAX_T2].copy(),
-            "separation_fraction": red[:, K.R_N_SEP] / n,
-            "backside_fraction": red[:, K.R_N_BACK] / n,
-            "regime_switches": red[:, K.R_SWITCHES].astype(np.int64),
+            "max_bearing_force_pinion": red[:, L.R_MAX_FB1].copy(),
+            "max_bearing_force_gear": red[:, L.R_MAX_FB2].copy(),
+            "max_shaft_torque_pinion": red[:, L.R_MAX_T1].copy(),
+            "max_shaft_torque_gear": red[:, L.R_MAX_T2].copy(),
+            "separation_fraction": red[:, L.R_N_SEP] / n,
+            "backside_fraction": red[:, L.R_N_BACK] / n,
+            "regime_switches": red[:, L.R_SWITCHES].astype(np.int64),
         }
-    settled = (red[:, K.R_PRE_N] > 0) & (change <= SETTLED_TOLERANCE) & ok
+    settled = (red[:, L.R_PRE_N] > 0) & (change <= SETTLED_TOLERANCE) & ok
     for key in out:
         if out[key].dtype.kind == "f":
             out[key][~ok] = np.nan
     out["settled"] = settled
-    out["settle_change"] = np.where(red[:, K.R_PRE_N] > 0, change, np.nan)
-    out["steps"] = red[:, K.R_STEPS].astype(np.int64)
-    out["rejected_steps"] = red[:, K.R_REJECTED].astype(np.int64)
-    out["rhs_evals"] = red[:, K.R_NFEV].astype(np.int64)
-    out["max_error_estimate"] = red[:, K.R_MAX_ERR].copy()
-    out["located_switches"] = red[:, K.R_EVENTS].astype(np.int64)
+    out["settle_change"] = np.where(red[:, L.R_PRE_N] > 0, change, np.nan)
+    out["steps"] = red[:, L.R_STEPS].astype(np.int64)
+    out["rejected_steps"] = red[:, L.R_REJECTED].astype(np.int64)
+    out["rhs_evals"] = red[:, L.R_NFEV].astype(np.int64)
+    out["max_error_estimate"] = red[:, L.R_MAX_ERR].copy()
+    out["located_switches"] = red[:, L.R_EVENTS].astype(np.int64)
     return out
 
 
@@ -452,8 +457,8 @@ def order_amplitudes(red: np.ndarray, settings: "Settings", period: np.ndarray,
     out = {}
     if orders == 0 or red.shape[1] < settings.reduction_size:
         return out  # no order sums (a kernel run of N_RED reductions)
-    n = red[:, K.R_N]
-    ok = (np.asarray(status) == K.OK) & (n > 0)
+    n = red[:, L.R_N]
+    ok = (np.asarray(status) == L.OK) & (n > 0)
     # the window of each row, in mesh cycles, from its output points: record_cycles for a
     # time march; for a shooting row the orbit's period or the recorded cycles
     window_cycles = np.where(ok, np.round(np.where(ok, n, 0.0) / settings.points_per_cycle),
@@ -462,7 +467,7 @@ def order_amplitudes(red: np.ndarray, settings: "Settings", period: np.ndarray,
     keep_half = ok & whole_periods(window_cycles, period, half=True)
     for col, _, order in order_columns(orders):
         h = int(round(2 * order))
-        o = K.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2)
+        o = L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2)
         with np.errstate(invalid="ignore", divide="ignore"):
             amp = 2.0 / n * np.hypot(red[:, o], red[:, o + 1])
         keep = (keep_half if h % 2 else keep_whole) & (order < settings.points_per_cycle / 2)
