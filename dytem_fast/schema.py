@@ -1,25 +1,20 @@
 """Names, units and meanings of everything a run reports: status codes and their messages,
 metric, history and grid columns, the method and model names.
 
-Plain Python data (no numba, no kernel import), so that configuration, tables and plots can
-use it without compiling anything. The integer codes are the kernel's: they are defined
-here once, as plain ints, and ``tests/test_options_schema.py`` checks that
-:mod:`dytem_fast.kernel.dopri5` uses the same values (the kernel may import them from here).
+Plain Python data (no numba), so that configuration, tables and plots can use it without
+compiling anything. The integer codes and array sizes are the kernel's, defined once in
+:mod:`dytem_fast.kernel.layout` (plain Python too: importing it compiles nothing) and
+named here.
 """
 
 from __future__ import annotations
 
-# ------------------------------------------------------------------ status codes
-#: kernel status codes (dytem_fast.kernel.dopri5 returns them)
-OK = 0
-MAX_STEPS = 1
-STEP_UNDERFLOW = 2
-NON_FINITE = 3
-INTERRUPTED = 4  # the caller set stop[0] (Ctrl-C): the point is unfinished, never a result
+# the kernel's codes and sizes, by name (status codes, method and model codes, the fixed
+# reductions' length, the Poincare block)
+from .kernel.layout import (INTERRUPTED, MAX_STEPS, METHOD_APPROX, METHOD_STE,  # noqa: F401
+                            MODEL_DYTE, MODEL_DYTEM, MODEL_QSB, N_RED, NON_FINITE, OK,
+                            PC_HEAD, PC_UNIT, PC_VALUES, STEP_UNDERFLOW)
 
-# ------------------------------------------------------------- methods and models
-METHOD_STE, METHOD_APPROX = 0, 1
-MODEL_DYTEM, MODEL_DYTE, MODEL_QSB = 0, 1, 2
 #: method name -> kernel code (MODEL.md eq. 14 "ste"; eq. 22-24 "approximate")
 METHODS = {"ste": METHOD_STE, "approximate": METHOD_APPROX}
 #: model name -> kernel code ("dytem-qs": DYTEM with quasi-static bearings)
@@ -27,15 +22,6 @@ MODELS = {"dytem": MODEL_DYTEM, "dyte": MODEL_DYTE, "dytem-qs": MODEL_QSB}
 #: how an operating point starts ("shooting": the periodic steady state, dytem_fast.shooting)
 STARTS = ("steady", "transient", "shooting")
 SOLVERS = ("adaptive", "fixed")
-
-# ------------------------------------------------------- kernel output sizes
-#: length of the fixed part of the kernel's reduction array (dopri5.N_RED)
-N_RED = 40
-#: Poincare block of the reductions (dopri5.sample_poincare): a multiple of PC_UNIT holding
-#: a PC_HEAD header and PC_VALUES values per sample
-PC_UNIT = 256
-PC_HEAD = 4
-PC_VALUES = 4
 
 # --------------------------------------------------------- status names, metrics
 STATUS_NAMES = {OK: "ok", MAX_STEPS: "max_steps", STEP_UNDERFLOW: "step_underflow",

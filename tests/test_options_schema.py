@@ -71,21 +71,15 @@ def test_every_rule_names_key_value_and_rule():
         assert err.value.key == opt.name and err.value.value == "not a value"
 
 
-def test_schema_codes_are_the_kernels():
-    from dytem_fast.kernel import dopri5 as kernel
+def test_schema_history_columns_are_the_kernels():
+    """The history's column names (schema) index the kernel's history array (layout)."""
+    from dytem_fast.kernel import layout
 
-    assert (schema.OK, schema.MAX_STEPS, schema.STEP_UNDERFLOW, schema.NON_FINITE,
-            schema.INTERRUPTED) == (kernel.OK, kernel.MAX_STEPS, kernel.STEP_UNDERFLOW,
-                                    kernel.NON_FINITE, kernel.INTERRUPTED)
-    assert (schema.METHOD_STE, schema.METHOD_APPROX) == (kernel.METHOD_STE, kernel.METHOD_APPROX)
-    assert (schema.MODEL_DYTEM, schema.MODEL_DYTE, schema.MODEL_QSB) == (
-        kernel.MODEL_DYTEM, kernel.MODEL_DYTE, kernel.MODEL_QSB)
-    assert (schema.N_RED, schema.PC_UNIT, schema.PC_HEAD, schema.PC_VALUES) == (
-        kernel.N_RED, kernel.PC_UNIT, kernel.PC_HEAD, kernel.PC_VALUES)
     h_names = ("H_TIME", "H_POS", "H_W", "H_TOOTH", "H_S1", "H_S2", "H_DTE", "H_Y1", "H_Y2",
                "H_FB1", "H_FB2", "H_T1", "H_T2", "H_REGIME", "H_KM", "H_XS")
-    assert [getattr(kernel, h) for h in h_names] == list(schema.HISTORY_INDEX.values())
-    assert schema.N_HIST == kernel.N_HIST
+    assert [getattr(layout, h) for h in h_names] == list(schema.HISTORY_INDEX.values())
+    assert schema.N_HIST == layout.N_HIST
+    assert schema.STATUS_NAMES[layout.OK] == "ok" and schema.MODELS["dyte"] == layout.MODEL_DYTE
 
 
 def test_options_of_other_modules_are_the_same_objects_or_values():
@@ -106,8 +100,9 @@ def test_loading_every_sweep_file_imports_no_numba():
         "        config.load_sweep(f); n += 1\n"
         "    else:\n"
         "        config.load_mesh_and_system(f)\n"
-        "bad = [m for m in ('numba', 'dytem_fast.kernel', 'dytem_fast.shooting',\n"
-        "                   'dytem_fast.continuation', 'dytem_fast.runup') if m in sys.modules]\n"
+        "bad = [m for m in ('numba', 'dytem_fast.kernel.jit', 'dytem_fast.kernel.pack',\n"
+        "                   'dytem_fast.shooting', 'dytem_fast.continuation', 'dytem_fast.runup')\n"
+        "       if m in sys.modules]\n"
         "print(n, bad)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
@@ -152,7 +147,9 @@ def _imports(module: str) -> set[str]:
     ("summary", ("dytem_fast.plots",)),
 ])
 def test_imports_go_down(module, forbidden):
-    bad = sorted(m for m in _imports(module) if m.startswith(forbidden))
+    # the kernel's layout (codes, array sizes) is plain Python, below the jitted kernel
+    bad = sorted(m for m in _imports(module) if m.startswith(forbidden)
+                 and not m.startswith("dytem_fast.kernel.layout"))
     assert not bad, f"{module} imports {bad}"
 
 
