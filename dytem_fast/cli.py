@@ -267,63 +267,25 @@ def _progress_bar():
 
 
 # ----------------------------------------- sweeps by shooting and continuation (continuation.py)
-def _continuation_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_points,
-                        layout):
-    """`dytem sweep` of a file with ``start = "shooting"`` in [settings]: periodic steady
-    states, continued along speed in ``direction``; one Parquet file with the ``branch``,
-    ``coexisting`` and ``jump`` columns and the jump speeds in its metadata."""
-    from .config import MAX_POINTS_WITHOUT_CONFIRMATION
-    from .continuation import continuation_sweep
-    from .errors import ValidationError
-    from .results import to_table, write_atomic
+def _continuation_report(spec, path: Path, wall: float) -> None:
+    """What `dytem sweep` prints after a sweep by shooting (``start = "shooting"``), read
+    from its results: the rows, the branch ends and the jump speeds (file metadata)."""
+    from .results import read_results
 
-    for name, value, given in (("--scheduler", scheduler, scheduler is not None),
-                               ("--resume", resume, resume),
-                               ("--chunk-points", chunk_points, chunk_points is not None),
-                               ("--layout", layout, layout not in ("auto", "file"))):
-        if given:
-            raise ValidationError(name, value, 'not supported for sweeps with start = "shooting" '
-                                  "(continuation runs on this machine's threads and writes one file)")
-    if out.suffix != ".parquet":
-        raise ValidationError("output", str(out), "results are written as a .parquet file")
-    if out.is_dir():
-        raise ValidationError("output", str(out), "is a folder; a sweep by shooting writes one file")
-    from .store import REFERENCE_CYCLES, work_units
-
-    if max(spec.n_points, work_units(spec)) > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
-        typer.echo(printable(f"error: {spec.path}: {spec.n_points} points, {work_units(spec):.3g} "
-                             f"points' work of {REFERENCE_CYCLES} mesh cycles (limit without --yes: "
-                             f"{MAX_POINTS_WITHOUT_CONFIRMATION}); rerun with --yes to start"), err=True)
-        raise typer.Exit(2)
+    df = read_results(path)
     cont = spec.continuation
-    kwargs = dict(vary=spec.vary, direction=cont["direction"], method=spec.methods,
-                  model=spec.models, middle=cont["middle"], segments=cont["segments"],
-                  shooting=cont["shooting"],
-                  threads=threads, **spec.settings)
-    bar, update = _progress_bar()
-    t0 = time.perf_counter()
-    with bar or contextlib.nullcontext():
-        df = continuation_sweep(spec.systems, spec.rpm, progress=update, **kwargs)
-    wall = time.perf_counter() - t0
-    jumps = df.attrs["jump_speeds"]
-    from .store import _systems_provenance
-
-    ends = df.attrs["branch_ends"]
-    meta = {"jump_speeds": jumps, "branch_ends": ends, "continuation": cont,
-            "systems": _systems_provenance(spec), "sweep_path": str(spec.path)}
-    write_atomic(to_table(df, spec.text, dict(spec.settings, **cont), extra=meta), out)
     failed = int((df["status"].astype(str) != "ok").sum())
     marched = int((~df["converged"]).sum())
     coexist = int(df.loc[df["branch"] == "up", "coexisting"].sum())
     typer.echo(f"{printable(spec.title)}: {spec.n_points} points, {len(df)} rows (direction "
                f"{cont['direction']}) in {wall:.1f} s, {failed} failed, {marched} rows without "
                f"a periodic orbit (time-marched), {coexist} points with coexisting steady "
-               f"states -> {printable(out)}")
-    for e in ends:
+               f"states -> {printable(path)}")
+    for e in df.attrs.get("branch_ends", []):
         at = f"at {e['at_rpm']:.0f} rpm" if math.isfinite(e["at_rpm"]) else "(not located)"
         typer.echo(f"  branch end: {printable(e['system'])}, {e['branch']} branch, last orbit "
                    f"{e['rpm']:g} rpm: {e['kind']} {at}")
-    for j in jumps:
+    for j in df.attrs.get("jump_speeds", []):
         typer.echo(f"  jump: {printable(j['system'])}, {j['branch']} branch {j['rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_from']:.4g}) -> {j['to_rpm']:g} rpm "
                    f"(df_pinion {j['df_pinion_to']:.4g}"
@@ -405,9 +367,6 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
         check_inside(out, spec.path)
     check_output(out, force=force)
     security = _tls_security(scheduler, tls_ca_file, tls_cert, tls_key)
-    if spec.continuation is not None:  # issue 7: start = "shooting" (see _continuation_sweep)
-        return _continuation_sweep(spec, out, threads=threads, yes=yes, scheduler=scheduler,
-                                   resume=resume, chunk_points=chunk_points, layout=layout)
     if spec.march is not None:  # issue 12: a time-marched run-up / run-down (see _march_sweep)
         return _march_sweep(spec, out, threads=threads, yes=yes, scheduler=scheduler,
                             resume=resume, chunk_points=chunk_points, layout=layout)
@@ -443,6 +402,8 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
         raise typer.Exit(EXIT_INPUT)
     if s.skipped:
         typer.echo(f"{s.skipped} of {s.chunks} parts were already done")
+    if spec.continuation is not None:  # issue 7: start = "shooting": rows per branch
+        return _continuation_report(spec, s.path, s.wall_s)
     rate = f" ({s.points / s.wall_s:.1f} points/s)" if s.computed == s.chunks and s.wall_s > 0 else ""
     typer.echo(f"{printable(spec.title)}: {s.points} points in {s.wall_s:.1f} s{rate}, "
                f"{s.failed} failed, {s.unsettled} not settled -> {printable(s.path)}")

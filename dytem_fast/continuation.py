@@ -517,6 +517,41 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     every column to its unit. ``attrs["segments"]``: ``{"per_branch", "joining_solves"}``
     (solves spent joining the segments).
     """
+    run = plan_continuation(systems, rpm, vary=vary, direction=direction, method=method,
+                            model=model, middle=middle, shooting=shooting, segments=segments,
+                            **settings)
+    threads = default_threads() if threads is None else int(threads)
+    if threads < 1:
+        raise ValidationError("threads", threads, "must be >= 1")
+    return sweep_lines(run, run.grid, threads=threads, progress=progress, stop=stop)
+
+
+@dataclasses.dataclass(frozen=True)
+class ContinuationRun:
+    """A validated continuation sweep: its grid (lines of ``n_rpm`` consecutive rows,
+    one per system variant) and what every line is swept with. ``segments`` (speed
+    segments per branch) is fixed here, from the whole grid, so that a chunk of its
+    lines run on its own (:func:`sweep_lines`, a task of :mod:`dytem_fast.store`) gives
+    the rows the whole sweep gives."""
+
+    grid: object  # dytem_fast.sweeper.Grid
+    direction: str
+    middle: bool
+    opts: ShootingOptions
+    settings: Settings
+    n_rpm: int
+    segments: int
+
+    @property
+    def directions(self) -> list[str]:
+        return {"both": ["up", "down"]}.get(self.direction, [self.direction])
+
+
+def plan_continuation(systems, rpm, *, vary=None, direction: str = "both", method="ste",
+                      model="dytem", middle: bool = True, shooting: dict | None = None,
+                      segments: int | None = None, **settings) -> ContinuationRun:
+    """Check the arguments of :func:`continuation_sweep` (less ``threads``,
+    ``progress``, ``stop``) and build its grid: everything but the run."""
     if direction not in DIRECTIONS:
         raise ValidationError("direction", direction, f"must be one of {', '.join(DIRECTIONS)}")
     start = settings.pop("start", "shooting")
@@ -530,32 +565,48 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
         key = sorted(unknown)[0]
         raise ValidationError(key, settings[key], "unknown setting")
     run_set = Settings(start="shooting", **settings)
-    threads = default_threads() if threads is None else int(threads)
-    if threads < 1:
-        raise ValidationError("threads", threads, "must be >= 1")
     if segments is not None and (isinstance(segments, bool) or not isinstance(segments, (int, np.integer))
                                  or segments < 1):
         raise ValidationError("segments", segments, "must be a whole number >= 1 (or None: automatic)")
     grid = build_grid(systems, rpm, vary=vary, settings=run_set, method=method, model=model)
-
     n_rpm = int(np.atleast_1d(np.asarray(rpm, dtype=float)).size)
-    n_lines = grid.size // n_rpm
+    n_dirs = 2 if direction == "both" else 1
+    n_seg = _segments((grid.size // n_rpm) * n_dirs, n_rpm, segments)
+    return ContinuationRun(grid, direction, bool(middle), opts, run_set, n_rpm, n_seg)
+
+
+def _branch_tasks(run: ContinuationRun, grid) -> tuple[list, list]:
+    """The branches of ``grid`` (direction, grid rows in sweep order: every line in
+    each direction) and the tasks (direction, rows of one speed segment), segment by
+    segment of each branch."""
+    n_rpm = run.n_rpm
     speeds = grid.labels["rpm"].to_numpy()
-    dirs = {"both": ["up", "down"]}.get(direction, [direction])
-    branches = []  # (direction, grid rows in sweep order)
-    for line in range(n_lines):
+    branches = []
+    for line in range(grid.size // n_rpm):
         rows = np.arange(line * n_rpm, (line + 1) * n_rpm)
         asc = rows[np.argsort(speeds[rows], kind="stable")]
-        for d in dirs:
+        for d in run.directions:
             branches.append((d, asc[::-1] if d == "down" else asc))
-    n_seg = _segments(len(branches), n_rpm, segments)
-    tasks = []  # (direction, rows of one speed segment)
+    tasks = []
     for d, rows in branches:
-        tasks.extend((d, seg) for seg in np.array_split(rows, n_seg))
+        tasks.extend((d, seg) for seg in np.array_split(rows, run.segments))
+    return branches, tasks
+
+
+def sweep_lines(run: ContinuationRun, grid, *, threads: int,
+                progress: Callable[[int, int], None] | None = None,
+                stop: threading.Event | None = None) -> pd.DataFrame:
+    """The table of :func:`continuation_sweep` for ``grid``: ``run.grid`` or a chunk of
+    whole lines of it (:meth:`~dytem_fast.sweeper.Grid.chunk`; every line is swept on
+    its own, so a chunk's rows are the whole sweep's rows of its lines, bit for bit).
+    With ``stop`` set the lines end at their next speed and the table is incomplete
+    (the caller checks ``stop``)."""
+    branches, tasks = _branch_tasks(run, grid)
+    n_seg = run.segments
     # costliest first (the kernel's cost model), so no core idles at the end
     cost = grid.cost()
     order = sorted(range(len(tasks)), key=lambda t: -float(cost[tasks[t][1]].sum()))
-    total = grid.size * len(dirs)
+    total = grid.size * len(run.directions)
     done = [0]
     lock = threading.Lock()
 
@@ -570,7 +621,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
 
     def work(t, pool):
         d, rows = tasks[t]
-        return _branch(grid, rows, d, run_set, opts, stop, tick, pool)
+        return _branch(grid, rows, d, run.settings, run.opts, stop, tick, pool)
 
     if progress:
         progress(0, total)
@@ -579,7 +630,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
             for b in range(len(branches))]
 
     def join(b, pool):
-        return _join(grid, segs[b], branches[b][0], run_set, opts, stop, pool)
+        return _join(grid, segs[b], branches[b][0], run.settings, run.opts, stop, pool)
 
     rows: list[_Row] = []
     jumps_raw: list[dict] = []
@@ -592,30 +643,45 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
         rows.extend(res[0])
         jumps_raw.extend(res[1])
         redone += res[2]
-    coexist = np.zeros(grid.size, bool)
-    middles: list[_Row] = []
-    if direction == "both":
-        ups = {r.index: r for r in rows if r.branch == "up"}
-        downs = {r.index: r for r in rows if r.branch == "down"}
-        for i in ups.keys() & downs.keys():
-            coexist[i] = _distinct(ups[i], downs[i], float(grid.vw0[grid.variant[i]]))
-        if middle:
-            per_line: dict[int, list[int]] = {}
-            for i in np.flatnonzero(coexist):
-                per_line.setdefault(int(i) // n_rpm, []).append(int(i))
-            mtasks = [sorted(v, key=lambda i: speeds[i]) for _, v in sorted(per_line.items())]
-
-            def mwork(idx, pool):
-                return _middle(grid, ups, downs, idx, run_set, opts, pool)
-
-            found = _parallel(mwork, mtasks, threads)
-            for f in found:
-                middles.extend(f)
+    coexist, middles = _coexisting(run, grid, rows, threads, stop)
     rows.extend(middles)
     rows.sort(key=lambda r: (r.index, BRANCH_ORDER[r.branch]))
     df = _frame(grid, rows, coexist, jumps_raw)
     df.attrs["segments"] = {"per_branch": n_seg, "joining_solves": redone}
     return df
+
+
+def _coexisting(run: ContinuationRun, grid, rows: list[_Row], threads: int,
+                stop: threading.Event | None = None):
+    """(coexisting flag per grid row, the middle orbits found) of a sweep "both"."""
+    coexist = np.zeros(grid.size, bool)
+    middles: list[_Row] = []
+    if run.direction != "both":
+        return coexist, middles
+    n_rpm = run.n_rpm
+    speeds = grid.labels["rpm"].to_numpy()
+    ups = {r.index: r for r in rows if r.branch == "up"}
+    downs = {r.index: r for r in rows if r.branch == "down"}
+    for i in ups.keys() & downs.keys():
+        coexist[i] = _distinct(ups[i], downs[i], float(grid.vw0[grid.variant[i]]))
+    if run.middle and not (stop is not None and stop.is_set()):  # interrupted: no middle
+        per_line: dict[int, list[int]] = {}
+        for i in np.flatnonzero(coexist):
+            per_line.setdefault(int(i) // n_rpm, []).append(int(i))
+        mtasks = [sorted(v, key=lambda i: speeds[i]) for _, v in sorted(per_line.items())]
+
+        def mwork(idx, pool):
+            return _middle(grid, ups, downs, idx, run.settings, run.opts, pool)
+
+        for f in _parallel(mwork, mtasks, threads):
+            middles.extend(f)
+    return coexist, middles
+
+
+def empty_frame(grid) -> pd.DataFrame:
+    """The table of :func:`continuation_sweep` of no row, typed as every other (the
+    schema of a sweep's parts, :mod:`dytem_fast.store`)."""
+    return _frame(grid, [], np.zeros(grid.size, bool), [])
 
 
 def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -> pd.DataFrame:
@@ -648,6 +714,7 @@ def _frame(grid, rows: list[_Row], coexist: np.ndarray, jumps_raw: list[dict]) -
     # z(0) of every row's orbit (or the end state of its time march), SI, in memory only:
     # a start for further runs (e.g. a time march from one branch)
     df.attrs["orbit_states"] = np.array([r.out.end_state for r in rows]).reshape(len(rows), 12)
+    df.attrs["grid_rows"] = idx  # the grid point of every row (dytem_fast.store: its parts)
     # jump speeds, labelled like the rows
     by_key = {(r.index, r.branch): r for r in rows}
     pos = {(r.index, r.branch): k for k, r in enumerate(rows)}  # the row of df

@@ -181,9 +181,10 @@ class StreamDigest:
     nulls are kept: one byte a row), then :meth:`values` with each again in the same
     order; :meth:`result` gives (digest, per-column digests)."""
 
-    def __init__(self, schema, rows: int):
+    def __init__(self, schema, rows: int | None = None):
         self.schema = schema
-        self.rows = int(rows)
+        self.rows = None if rows is None else int(rows)  # None: the rows the masks saw
+        self._seen = 0
         self._masks: dict[str, list] = {name: [] for name in schema.names}
         self._nulls = {name: False for name in schema.names}
         self._hashers = None
@@ -191,6 +192,7 @@ class StreamDigest:
         self._lists: dict[str, list] = {}  # list columns: (lengths, item mask) per table
 
     def masks(self, table) -> None:
+        self._seen += table.num_rows
         for name in table.column_names:
             col = table.column(name)
             if col.null_count:
@@ -206,6 +208,8 @@ class StreamDigest:
                      np.asarray(items.is_null()) if items.null_count else len(items)))
 
     def _start(self) -> None:
+        if self.rows is None:
+            self.rows = self._seen
         self._hashers = {}
         for field in self.schema:
             h = hashlib.sha256(_column_header(field.name, field.type, self.rows))

@@ -60,6 +60,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from .backends.base import IncompleteSweep  # noqa: F401  (raised here; moved to backends.base)
+from .backends.jobs import GridJob, encode_part, job_of, part_frame, points_match  # noqa: F401
 from .config import MAX_POINTS, _check_grid_size  # grids above MAX_POINTS are refused
 from .errors import ValidationError
 
@@ -81,7 +83,9 @@ MARKER = "_dytem_fast"
 MARKER_TEXT = "dytem_fast sweep folder: written by `dytem sweep`; removed by it when done\n"
 _SHA = re.compile(r"[0-9a-f]{64}")
 MANIFEST_KEYS = {"format", "content_hash", "run_key", "points", "chunk_points", "chunks", "parts",
-                 "complete", "sweep_path", "title", "created", "common"}
+                 "complete", "sweep_path", "title", "created", "common", "kind"}
+#: the kinds of sweep (``kind`` in the manifest; absent: "grid")
+KINDS = ("grid", "continuation")
 #: the default layout is one file up to this many points, a dataset folder above
 SINGLE_FILE_MAX_POINTS = 250_000
 LAYOUTS = ("auto", "file", "dataset")
@@ -164,11 +168,6 @@ class ConfirmationRequired(ValidationError):
     """A grid above the size limit was not confirmed."""
 
 
-class IncompleteSweep(RuntimeError):
-    """Some chunks could not be computed (e.g. they failed on the cluster); every other
-    chunk is written, and a run with ``resume=True`` computes the missing ones."""
-
-
 @dataclass(frozen=True)
 class Plan:
     """How the grid is cut: chunk i holds grid rows [i*chunk_points, (i+1)*chunk_points)."""
@@ -176,6 +175,9 @@ class Plan:
     points: int
     chunk_points: int
     content_hash: str
+    #: "grid": a row per grid point; "continuation": a row per branch at each point
+    #: (:mod:`dytem_fast.backends.jobs`)
+    kind: str = "grid"
 
     @property
     def chunks(self) -> int:
@@ -213,10 +215,7 @@ def settings_of(spec):
 
 def grid_of(spec):
     """The flattened grid of a sweep spec (validates everything)."""
-    from .sweeper import build_grid
-
-    return build_grid(spec.systems, spec.rpm, vary=spec.vary, settings=settings_of(spec),
-                      method=spec.methods, model=spec.models)
+    return job_of(spec)[0]
 
 
 def hashed_settings(settings) -> dict:
@@ -308,6 +307,8 @@ def estimate(spec, *, cores: int, sample_points: int = 6, todo: int | None = Non
     # estimate itself hours); the time scales with the cycles run
     sample = dataclasses.replace(full, settle_cycles=min(full.settle_cycles, 20),
                                  record_cycles=min(full.record_cycles, 4), max_steps=None)
+    if sample.start == "shooting":  # timed by marching the same cycles: a rough proxy of
+        sample = dataclasses.replace(sample, start="steady")  # a continued point (n + 3 periods)
     scale = full.total_cycles / sample.total_cycles
     grid = build_grid(spec.systems, rpm, vary=vary, settings=sample,
                       method=spec.methods, model=spec.models)
@@ -354,22 +355,6 @@ def chunk_frame(grid, rows: np.ndarray, red: np.ndarray, status: np.ndarray, cat
     return part_frame(grid.subset(rows), rows, red, status, categories)
 
 
-def part_frame(sub, rows: np.ndarray, red: np.ndarray, status: np.ndarray, categories: dict):
-    """:func:`chunk_frame` from the chunk's own grid ``sub`` (its point j is grid row
-    rows[j]): what a Dask worker runs, with the chunk's variants only."""
-    from .sweeper import results_frame
-
-    df = results_frame(sub, red, status)
-    if len(df) != rows.size:
-        raise RuntimeError(f"chunk of {rows.size} points returned {len(df)} rows")
-    for col, cats in categories.items():
-        df[col] = df[col].cat.set_categories(cats)
-    units = dict(df.attrs.get("units", {}))
-    df.insert(0, "point", rows.astype(np.int64))
-    df.attrs["units"] = {"point": "-", **units}
-    return df
-
-
 def part_identity(plan: "Plan") -> dict:
     """What a part of ``plan`` carries as metadata besides its data checksums (plus its
     ``chunk``): the store format and the run it belongs to."""
@@ -377,32 +362,17 @@ def part_identity(plan: "Plan") -> dict:
             "chunks": plan.chunks, "chunk_points": plan.chunk_points, "points": plan.points}
 
 
-def encode_part(df, identity: dict) -> bytes:
-    """The Parquet bytes of a part: its columns, and as metadata only ``identity`` and
-    the data checksums (no pandas metadata: the column types are in _common_metadata)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from .results import with_metadata
-
-    table = pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(None)
-    sink = pa.BufferOutputStream()
-    pq.write_table(with_metadata(table, identity), sink)
-    return sink.getvalue().to_pybytes()
-
-
-def common_table(grid, categories: dict, meta: dict):
+def common_table(grid, categories: dict, meta: dict, job=None):
     """The 0-row table of ``_common_metadata``: the parts' schema with pandas' column
-    types (from a chunk of no rows: the same code types every part) and ``meta``, the
-    run's metadata (units, sweep text, settings, provenance...)."""
+    types (from a chunk of no rows of ``job``, by default a time-marching grid: the same
+    code types every part) and ``meta``, the run's metadata (units, sweep text,
+    settings, provenance...)."""
     import pyarrow as pa
 
-    from .kernel.pack import Settings  # noqa: F401  (the grid's settings type)
     from .results import _metadata, with_metadata
     from .sweeper import LIST_COLUMNS
 
-    none = np.zeros(0, dtype=np.int64)
-    df = chunk_frame(grid, none, np.zeros((0, grid.settings.reduction_size)), none, categories)
+    df = (job or GridJob()).empty_frame(grid, categories)
     plain = df.copy(deep=False)
     plain.attrs = {}
     table = pa.Table.from_pandas(plain, preserve_index=False)
@@ -489,8 +459,8 @@ def check_part(path: Path, plan: Plan, i: int, entry: dict | None = None, schema
             sorted(set(theirs) - set(schema.names)) or ["?"]
         raise Damaged(f"its columns differ from {COMMON} (column {bad[0]})")
     rows = plan.rows(i)
-    if table.num_rows != rows.size or "point" not in table.column_names or \
-            not np.array_equal(table.column("point").to_numpy(), rows):
+    if "point" not in table.column_names or \
+            not points_match(table.column("point").to_numpy(), rows, plan.kind):
         raise Damaged(f"does not hold grid rows {rows[0] if rows.size else 0}-"
                       f"{rows[-1] if rows.size else 0}")
     return table
@@ -560,7 +530,9 @@ def validate_manifest(m, points: int | None = None, content_hash: str | None = N
         raise bad("points", f"must be this sweep's {points}")
     if not _is_int(m.get("chunk_points")) or not 1 <= m["chunk_points"] <= MAX_POINTS:
         raise bad("chunk_points", f"must be a whole number from 1 to {MAX_POINTS}")
-    plan = Plan(m["points"], m["chunk_points"], m["content_hash"])
+    if m.get("kind", "grid") not in KINDS:
+        raise bad("kind", f"must be one of {', '.join(KINDS)}")
+    plan = Plan(m["points"], m["chunk_points"], m["content_hash"], m.get("kind", "grid"))
     if m.get("chunks") != plan.chunks or isinstance(m.get("chunks"), bool):
         raise bad("chunks", f"must be {plan.chunks} (points / chunk_points)")
     if m.get("run_key") != plan.key:
@@ -576,7 +548,7 @@ def validate_manifest(m, points: int | None = None, content_hash: str | None = N
             raise Damaged(f"_manifest.json: parts.{name}: not a part of this run")
         if not isinstance(e, dict) or set(e) != {"sha256", "bytes", "rows"} or \
                 not isinstance(e["sha256"], str) or not _SHA.fullmatch(e["sha256"]) or \
-                not _is_int(e["bytes"]) or e["bytes"] < 8 or e["rows"] != plan.rows(names[name]).size:
+                not _is_int(e["bytes"]) or e["bytes"] < 8 or not _rows_ok(e["rows"], plan, names[name]):
             raise Damaged(f"_manifest.json: parts.{name} = {e!r}: must be {{sha256 (64 hex digits), "
                           "bytes, rows (of the chunk)}")
     for key in ("sweep_path", "title", "created"):
@@ -588,6 +560,13 @@ def validate_manifest(m, points: int | None = None, content_hash: str | None = N
                                or not _SHA.fullmatch(common["sha256"]) or not _is_int(common["bytes"])):
         raise bad("common", f"must be {{sha256 (64 hex digits), bytes}} of {COMMON}")
     return plan
+
+
+def _rows_ok(rows, plan: Plan, i: int) -> bool:
+    """A manifest's row count of part ``i``: the chunk's points (a grid), at least them
+    (a continuation: a row per branch)."""
+    want = plan.rows(i).size
+    return _is_int(rows) and (rows == want if plan.kind == "grid" else rows >= want)
 
 
 def _parts_in(folder: Path) -> list[Path]:
@@ -728,7 +707,7 @@ def _entry(path: Path, rows: int) -> dict:
     return {"sha256": sha, "bytes": size, "rows": int(rows)}
 
 
-def _plan_from_parts(staging: Path, n: int, chash: str) -> Plan | None:
+def _plan_from_parts(staging: Path, n: int, chash: str, kind: str = "grid") -> Plan | None:
     """The plan of an interrupted run whose manifest is damaged, from the first part that
     passes its own data checksum and was written by this sweep; refuses parts of another
     sweep as a changed manifest would be."""
@@ -742,7 +721,7 @@ def _plan_from_parts(staging: Path, n: int, chash: str) -> Plan | None:
             raise _old_format(staging)
         cp = meta.get("chunk_points")
         if meta.get("content_hash") == chash and _is_int(cp) and 1 <= cp <= MAX_POINTS:
-            return Plan(n, cp, chash)
+            return Plan(n, cp, chash, kind)
         other = meta.get("content_hash")
     if other is not None:
         raise ValidationError("resume", str(staging), "the sweep changed since the interrupted run "
@@ -760,11 +739,16 @@ def _old_format(folder: Path) -> ValidationError:
 
 
 # ------------------------------------------------------------------- the merge
-def _final_meta(plan: Plan, layout: str, common_meta: dict, part_digests: list) -> dict:
+def _final_meta(plan: Plan, layout: str, common_meta: dict, part_digests: list,
+                joined: dict | None = None) -> dict:
+    """The merged file's metadata: the run's (``common_meta``), its identity, the parts'
+    data checksums and what ``joined`` adds (joined from the parts' metadata: a
+    continuation's jump speeds and branch ends)."""
     from .results import COLUMN_DIGESTS_KEY, DIGEST_KEY
 
     drop = ("chunk", DIGEST_KEY, COLUMN_DIGESTS_KEY, "meta_sha256")
     meta = {k: v for k, v in common_meta.items() if not k.startswith("_") and k not in drop}
+    meta.update(joined or {})
     meta.update(content_hash=plan.content_hash, run_key=plan.key, chunks=plan.chunks,
                 chunk_points=plan.chunk_points, points=plan.points, layout=layout,
                 part_sha256=part_digests, store_format=FORMAT)
@@ -832,7 +816,7 @@ def _part_table(staging: Path, plan: Plan, i: int, entries: dict, save: Callable
 
 
 def _merge(staging: Path, tmp: Path, plan: Plan, entries: dict, save: Callable, schema,
-           common_meta: dict) -> None:
+           common_meta: dict, job=None) -> None:
     """The parts merged into one Parquet file ``tmp``, streamed: one part in memory at a
     time beside the writer's row group. Three passes over the parts: (1) each checked in full and
     its null masks taken, (2) the values hashed (the data checksum of the merged table,
@@ -844,17 +828,19 @@ def _merge(staging: Path, tmp: Path, plan: Plan, entries: dict, save: Callable, 
 
     pandas_meta = {k: v for k, v in (schema.metadata or {}).items() if k != META_KEY}
     plain = schema.remove_metadata().with_metadata(pandas_meta)
-    stream = StreamDigest(plain, plan.points)
-    digests = []
+    stream = StreamDigest(plain)  # the rows of the parts (a continuation: rows per branch)
+    digests, metas = [], []
     for i in range(plan.chunks):
         table = _part_table(staging, plan, i, entries, save, schema, full=True)
-        digests.append(json.loads(table.schema.metadata[META_KEY])[DIGEST_KEY])
+        metas.append(json.loads(table.schema.metadata[META_KEY]))
+        digests.append(metas[-1][DIGEST_KEY])
         stream.masks(table)
         del table
     for i in range(plan.chunks):
         stream.values(_part_table(staging, plan, i, entries, save, schema, full=False))
     digest, columns = stream.result()
-    body = json.loads(json.dumps({**_final_meta(plan, "file", common_meta, digests),
+    joined = (job or GridJob()).joined_meta(metas)
+    body = json.loads(json.dumps({**_final_meta(plan, "file", common_meta, digests, joined),
                                   DIGEST_KEY: digest, COLUMN_DIGESTS_KEY: columns}, default=str))
     body[META_DIGEST_KEY] = meta_digest(body)
     final = plain.with_metadata({**pandas_meta, META_KEY: json.dumps(body).encode()})
@@ -881,7 +867,7 @@ def _merge(staging: Path, tmp: Path, plan: Plan, entries: dict, save: Callable, 
 
 
 def _finalize(staging: Path, output: Path, plan: Plan, layout: str, entries: dict,
-              save: Callable, force: bool, common: tuple) -> list[str]:
+              save: Callable, force: bool, common: tuple, job=None) -> list[str]:
     """Move the complete set of parts to the output path: merged into one file, or the
     folder renamed. The previous output is replaced only once the new one is complete.
     Returns notes for the user (a staging folder that held foreign files)."""
@@ -892,7 +878,7 @@ def _finalize(staging: Path, output: Path, plan: Plan, layout: str, entries: dic
         tmp = output.with_name(f".{output.name}.merge-{os.getpid()}.parquet.tmp")
         trash = None
         try:
-            _merge(staging, tmp, plan, entries, save, schema, common_meta)
+            _merge(staging, tmp, plan, entries, save, schema, common_meta, job)
             trash = _move_aside(output) if output.is_dir() or output.is_symlink() else None
             os.replace(tmp, output)
         finally:
@@ -958,64 +944,6 @@ def _tally(output: Path) -> tuple[int, int, int, list]:
     return rows, failed, unsettled, failures
 
 
-# ------------------------------------------------------------------ the backends
-def _run_threads(grid, plan: Plan, todo: list[int], threads: int | None,
-                 on_done: Callable, on_points: Callable[[int], None]) -> None:
-    """Chunks one after the other, each on all threads (blocks of a chunk are shared
-    dynamically, so the tail of a chunk is short). Runs in a helper thread; Ctrl-C in
-    the main thread sets ``stop`` and the kernel's stop flag: the points running end
-    within a few hundred steps (status INTERRUPTED), the chunk is not written, the
-    chunks written before are kept."""
-    from .sweeper import default_threads, run_grid
-
-    threads = default_threads() if threads is None else int(threads)
-    if threads < 1:
-        raise ValidationError("threads", threads, "must be >= 1")
-    stop = threading.Event()
-    flag = np.zeros(1, np.int64)  # read by the kernel: Ctrl-C ends even a long point at once
-    errors: list[BaseException] = []
-
-    def loop():
-        try:
-            for i in todo:
-                if stop.is_set():
-                    return
-                rows = plan.rows(i)
-                sub = grid.subset(rows, labels=False)
-                last = [0]
-
-                def prog(done, total, last=last):
-                    on_points(done - last[0])
-                    last[0] = done
-
-                red, status = run_grid(sub, threads=threads, progress=prog, stop=stop, stop_flag=flag)
-                if stop.is_set() or (status < 0).any():
-                    return
-                on_done(i, red, status)
-        except BaseException as exc:  # re-raised in the main thread
-            errors.append(exc)
-        finally:
-            finished.set()
-
-    # An Event, not Thread.join: a join interrupted by Ctrl-C can mark the thread stopped
-    # while it still runs (CPython's bpo-45274 handling releases the running thread's
-    # lock), and a second join then returns at once, before the part being written is
-    # complete; the interpreter's exit would kill it halfway.
-    finished = threading.Event()
-    worker = threading.Thread(target=loop, name="dytem-sweep", daemon=True)
-    worker.start()
-    try:
-        while not finished.wait(0.1):
-            pass
-    except BaseException:
-        stop.set()
-        flag[0] = 1  # the points running end within a few hundred steps, unwritten
-        finished.wait()
-        raise
-    if errors:
-        raise errors[0]
-
-
 # ------------------------------------------------------------------- entry point
 def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = None,
               scheduler: str | None = None, resume: bool = False,
@@ -1079,47 +1007,66 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
     _check_grid_size(n)  # the rule of load_sweep (a spec may also be built in code)
     limit = MAX_POINTS_WITHOUT_CONFIRMATION if limit is None else int(limit)
 
-    backend = None
-    if scheduler is not None:
-        from . import distributed as D
+    if spec.continuation is not None and layout == "dataset":
+        raise ValidationError("layout", layout, 'a sweep by shooting (start = "shooting") is '
+                              "written as one file (its rows are few): file or auto")
+    from .backends import connect
 
-        backend = D.connect(scheduler, security=security, notify=notify)
+    backend = connect(scheduler, security=security, notify=notify)
     try:
         est = None
         if n > limit or work_units(spec) > limit:  # many points, or few of much work each
-            if backend is not None:
-                cores = backend.cores()
-            else:
-                from .sweeper import default_threads
-
-                cores = threads or default_threads()
+            cores = threads or backend.cores() if scheduler is None else backend.cores()
             est = estimate(spec, cores=cores, todo=n - _points_done(out, n) if resume else None)
             if confirm is None or not confirm(est):
                 raise ConfirmationRequired(
                     "grid", n, f"{est}; above the limit of {limit} points (of {REFERENCE_CYCLES} "
                                "mesh cycles each) without confirmation (pass --yes to start)")
-        grid = grid_of(spec)
-        if backend is not None and chunk_points is None:  # from the cluster and the task time
-            point_s = est.per_point_s if est is not None else \
-                REFERENCE_POINT_S * work_units(spec) / max(1, n)
-            slots = backend.slots()
-            per_task = max(1, backend.cores() // slots) if threads is None else int(threads)
-            chunk_points = cluster_chunk_points(n, slots, point_s, threads_per_task=per_task)
-        summary = _execute(spec, grid, out, backend, threads, resume, progress, chunk_points, layout,
-                           force, notify)
+        grid, job = job_of(spec)
+        chunk_points = _chunk_points(spec, job, backend, scheduler, threads, est, chunk_points)
+        summary = _execute(spec, grid, job, out, backend, threads, resume, progress, chunk_points,
+                           layout, force, notify)
     finally:
-        if backend is not None:
-            backend.close()
+        backend.close()
     summary.wall_s = time.perf_counter() - t_start
     return summary
 
 
-def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, chunk_points,
+def _chunk_points(spec, job, backend, scheduler, threads, est, chunk_points) -> int | None:
+    """Grid points per chunk: as given, else on a cluster from its size and the task time
+    (None: the local default). A continuation's chunk is a whole number of lines (the
+    given size rounded up; on a cluster, one line a task: each line is sequential along
+    speed)."""
+    n = spec.n_points
+    line = getattr(job, "line_points", None)
+    if line is not None:
+        if chunk_points is None:
+            lines = 1 if scheduler is not None else _lines_per_chunk(job)
+            return min(n, line * lines)
+        return min(n, line * math.ceil(int(chunk_points) / line))
+    if scheduler is None or chunk_points is not None:
+        return chunk_points
+    point_s = est.per_point_s if est is not None else REFERENCE_POINT_S * work_units(spec) / max(1, n)
+    slots = backend.slots()
+    per_task = max(1, backend.cores() // slots) if threads is None else int(threads)
+    return cluster_chunk_points(n, slots, point_s, threads_per_task=per_task)
+
+
+def _lines_per_chunk(job) -> int:
+    """Lines of a continuation chunk on local threads: enough branch tasks to keep the
+    cores busy (continuation.SEGMENT_TASKS), a function of the grid only."""
+    from .continuation import SEGMENT_TASKS
+
+    per_line = len(job.run.directions) * job.run.segments
+    return max(1, math.ceil(SEGMENT_TASKS / per_line))
+
+
+def _execute(spec, grid, job, out: Path, backend, threads, resume: bool, progress, chunk_points,
              layout: str, force: bool, notify: Callable[[str], None]) -> SweepSummary:
     from .results import write_bytes_atomic
 
     n = grid.size
-    settings = dict(grid.settings.__dict__)
+    settings, run_extra = job.run_meta(dict(grid.settings.__dict__), dict(spec.settings))
     chash = content_hash(spec.text, grid)
     staging = staging_dir(out)
     if resume and not staging.exists():
@@ -1145,7 +1092,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                    "repairing it: what verifies is kept, the rest recomputed")
             if layout == "auto":  # repaired in the layout it was written in
                 layout = "dataset" if out.is_dir() else "file"
-            _unpack(out, staging, prior, n, chash, force)
+            _unpack(out, staging, prior, n, chash, force, job.kind)
     if (staging.exists() or staging.is_symlink()) and not _is_ours(staging):
         if not force:  # check_output refused it already; kept for library callers
             raise ValidationError("output", str(staging), "exists and was not created by dytem sweep")
@@ -1183,11 +1130,12 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                 if parts and raw:  # ({} : already reported above)
                     notify(f"{staging / MANIFEST} is damaged ({exc}); rebuilt from the parts that verify")
         if plan is None and resume and parts:
-            plan = _plan_from_parts(staging, n, chash)
+            plan = _plan_from_parts(staging, n, chash, job.kind)
         if plan is None:  # a fresh start (a folder without parts holds nothing to keep)
-            plan = Plan(n, int(chunk_points or default_chunk_points(n)), chash)
+            plan = Plan(n, int(chunk_points or default_chunk_points(n)), chash, job.kind)
         manifest = {"format": FORMAT, "content_hash": chash, "run_key": plan.key, "points": n,
                     "chunk_points": plan.chunk_points, "chunks": plan.chunks,
+                    **({} if job.kind == "grid" else {"kind": job.kind}),
                     "sweep_path": str(spec.path), "title": str(spec.title),
                     "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "parts": entries}
         lock = threading.Lock()
@@ -1202,7 +1150,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                     saved[0] = time.monotonic()
 
         if layout == "auto":
-            layout = "file" if n <= SINGLE_FILE_MAX_POINTS else "dataset"
+            layout = "file" if n <= SINGLE_FILE_MAX_POINTS or job.kind != "grid" else "dataset"
         for tmp in staging.glob(".*.tmp"):  # left by a killed writer
             _remove(tmp)
         expected = {plan.part_name(i) for i in range(plan.chunks)}
@@ -1217,7 +1165,8 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
         # sweep's, whose content hash the parts carry)
         common = common_table(grid, cats, {
             "sweep": spec.text, "settings": settings, "systems": _systems_provenance(spec),
-            **part_identity(plan), "sweep_path": str(spec.path), "title": str(spec.title)})
+            **part_identity(plan), "sweep_path": str(spec.path), "title": str(spec.title),
+            **run_extra}, job)
         manifest["common"] = write_common(staging, common)
         schema, _ = read_common(staging, manifest["common"])  # as read back (dictionaries: int32)
         todo, skipped = [], 0
@@ -1229,7 +1178,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                 todo.append(i)
                 continue
             try:
-                check_part(p, plan, i, entries.get(name), schema)
+                table = check_part(p, plan, i, entries.get(name), schema)
             except Damaged as exc:
                 notify(f"part {name} {exc}: recomputed")
                 _remove(p)
@@ -1237,7 +1186,7 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
                 todo.append(i)
                 continue
             if name not in entries:  # written just before a kill, or the manifest was rebuilt
-                entries[name] = _entry(p, plan.rows(i).size)
+                entries[name] = _entry(p, table.num_rows)
             skipped += 1
         save(True)
         done_points = [n - sum(plan.rows(i).size for i in todo)]
@@ -1255,30 +1204,19 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             """Store the Parquet bytes of part ``i`` (encoded here or on a worker)."""
             path = write_bytes_atomic(data, staging / plan.part_name(i))
             entry = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
-                     "rows": int(plan.rows(i).size)}
+                     "rows": _part_rows(data)}
             with lock:
                 entries[path.name] = entry
             save()
             computed[0] += 1
 
-        def on_done(i: int, red, status) -> None:
-            rows = plan.rows(i)
-            on_part(i, encode_part(chunk_frame(grid, rows, red, status, cats), {**identity, "chunk": i}))
-
         if progress is not None:
             progress(done_points[0], n)
         name = "none"
         try:
-            if todo and backend is None:
-                _run_threads(grid, plan, todo, threads, on_done, on_points)
-                name = "threads"
-            elif todo:
-                def on_chunk(i, data):
-                    on_part(i, data)
-                    on_points(plan.rows(i).size)
-
-                backend.run(grid, plan, todo, threads=threads, on_part=on_chunk,
-                            categories=cats, identity=identity)
+            if todo:
+                backend.run(job, grid, plan, todo, threads=threads, on_part=on_part,
+                            on_points=on_points, categories=cats, identity=identity)
                 name = backend.name
         finally:  # the parts written, also those of an interrupted run
             save(True)
@@ -1287,11 +1225,19 @@ def _execute(spec, grid, out: Path, backend, threads, resume: bool, progress, ch
             raise IncompleteSweep(f"{len(missing)} of {plan.chunks} parts were not written (first: "
                                   f"chunk {missing[0]}); rerun with --resume to compute them")
         for note in _finalize(staging, out, plan, layout, entries, save, force,
-                              (schema, json.loads(schema.metadata[b"dytem_fast"]))):
+                              (schema, json.loads(schema.metadata[b"dytem_fast"])), job):
             notify(note)
     rows, failed, unsettled, failures = _tally(out)
     return SweepSummary(out, rows, failed, computed[0], skipped, 0.0, unsettled, plan.chunks,
                         layout, chash, name, failures)
+
+
+def _part_rows(data: bytes) -> int:
+    """Rows of a part's Parquet bytes (from its footer)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    return int(pq.ParquetFile(pa.BufferReader(data)).metadata.num_rows)
 
 
 def _meta_intact(meta: dict) -> bool:
@@ -1312,7 +1258,8 @@ def _systems_provenance(spec) -> dict:
     return out
 
 
-def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bool) -> None:
+def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bool,
+            kind: str = "grid") -> None:
     """Turn a damaged finished output back into a staging folder of the parts that still
     verify, so that the resume recomputes only the others. A dataset folder is the
     staging folder renamed; a file is cut into its chunks, each kept if its rows match
@@ -1332,7 +1279,7 @@ def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bo
     cp, digests = prior.get("chunk_points"), prior.get("part_sha256")
     if not _is_int(cp) or not 1 <= cp <= MAX_POINTS or not isinstance(digests, list):
         return  # nothing to cut by: everything is recomputed
-    plan = Plan(n, cp, chash)
+    plan = Plan(n, cp, chash, kind)
     if len(digests) != plan.chunks:
         return
     try:
@@ -1347,19 +1294,27 @@ def _unpack(out: Path, staging: Path, prior: dict, n: int, chash: str, force: bo
         {k: v for k, v in (table.schema.metadata or {}).items() if k != META_KEY}
     identity = part_identity(plan)
     entries = {}
+    try:
+        points = table.column("point").to_numpy()
+    except KeyError:
+        return
     for i in range(plan.chunks):
         rows = plan.rows(i)
-        if rows.size == 0 or rows[-1] >= table.num_rows:
+        if rows.size == 0:
             continue
-        sl = table.slice(int(rows[0]), rows.size).replace_schema_metadata(pandas_meta)
+        # the chunk's rows: those of its grid points (a row each, or one per branch)
+        lo = int(np.searchsorted(points, rows[0], side="left"))
+        hi = int(np.searchsorted(points, rows[-1], side="right"))
+        sl = table.slice(int(lo), int(hi - lo)).replace_schema_metadata(pandas_meta)
         if table_digest(sl)[0] != digests[i] or \
-                not np.array_equal(sl.column("point").to_numpy(), rows):
+                not points_match(sl.column("point").to_numpy(), rows, kind):
             continue
         path = staging / plan.part_name(i)
         write_atomic(with_metadata(sl.replace_schema_metadata(None), {**identity, "chunk": i}), path)
-        entries[path.name] = _entry(path, rows.size)
+        entries[path.name] = _entry(path, sl.num_rows)
     _write_json_atomic({"format": FORMAT, "content_hash": chash, "run_key": plan.key, "points": n,
-                        "chunk_points": cp, "chunks": plan.chunks, "parts": entries},
+                        "chunk_points": cp, "chunks": plan.chunks, "parts": entries,
+                        **({} if kind == "grid" else {"kind": kind})},
                        staging / MANIFEST)
 
 
@@ -1388,8 +1343,9 @@ def _verify_file(path: Path, points, chash) -> list[str]:
     if chash is not None and meta.get("content_hash") != chash:
         problems.append(f"{path.name} was written by another sweep")
     want = points if points is not None else meta.get("points")
+    kind = "continuation" if "continuation" in meta else "grid"
     if _is_int(want) and "point" in table.column_names:
-        if not np.array_equal(table.column("point").to_numpy(), np.arange(want)):
+        if not points_match(table.column("point").to_numpy(), np.arange(want), kind):
             problems.append(f"{path.name} holds {table.num_rows} rows, not the grid's {want} in order")
     elif _is_int(want) and table.num_rows != want:
         problems.append(f"{path.name} holds {table.num_rows} rows, not {want}")

@@ -303,10 +303,12 @@ def test_cli_sweep_writes_branches_and_jumps_and_plots_them(shooting_sweep, tmp_
     fig = tmp_path / "jump.png"
     res = runner.invoke(app, ["plot", str(out), "-o", str(fig)])
     assert res.exit_code == 0 and fig.stat().st_size > 10_000
-    # continuation sweeps run here, in one file: the distributed options are refused
-    for extra in (["--scheduler", "local:2"], ["--resume"]):
-        res = runner.invoke(app, ["sweep", str(path), *extra])
-        assert res.exit_code == 2 and "not supported" in res.output, res.output
+    # continuation sweeps run through the store (issue 13): a resume of the finished
+    # output has nothing to compute; they are written as one file, never a dataset
+    res = runner.invoke(app, ["sweep", str(path), "--resume"])
+    assert res.exit_code == 0 and "1 of 1 parts were already done" in res.output, res.output
+    res = runner.invoke(app, ["sweep", str(path), "--layout", "dataset"])
+    assert res.exit_code == 2 and "error: layout" in res.output, res.output
 
 
 def test_cli_run_start_shooting():
