@@ -206,8 +206,7 @@ class DaskBackend:
             i = next(pending, None)
             if i is None:
                 return False
-            # only the variants of the chunk and its rows' labels; the tables were sent once,
-            # above
+            # only the chunk's variants and its rows' labels (the tables were sent once)
             rows = plan.rows(i)
             payload = dataclasses.replace(grid.chunk(rows, labels=False), tables=None)
             lab = task_labels(labels, rows, np.unique(grid.variant[rows]))
