@@ -283,7 +283,7 @@ def test_an_internal_error_is_one_line_with_exit_3(tmp_path, monkeypatch):
     import dytem_fast.store as st
 
     path = sweep_file(tmp_path)
-    monkeypatch.setattr(st, "grid_of", lambda spec: 1 / 0)
+    monkeypatch.setattr(st, "job_of", lambda spec: 1 / 0)  # the grid and its job (issue 13)
     res = runner.invoke(app, ["sweep", str(path)])
     assert res.exit_code == 3 and "Traceback" not in res.output
     assert res.stderr.splitlines()[-1].startswith("error: internal error (ZeroDivisionError")
