@@ -26,19 +26,12 @@ import pandas as pd
 from .errors import ValidationError
 from .modes import natural_frequencies
 from .kernel import dopri5 as K
-from .kernel.pack import (METRIC_UNITS, MODELS, METHODS, STATUS_MESSAGES, STATUS_NAMES,
-                          Settings, check_quasi_static, check_rpm, dyte_nan, initial_state,
-                          order_amplitudes,
-                          metrics_from_reductions, params_vector, static_maxima, table_arrays)
+from .kernel.pack import (MODELS, METHODS, Settings, check_quasi_static, check_rpm,
+                          initial_state, metrics_from_reductions, order_amplitudes, params_vector,
+                          static_maxima, table_arrays)
 from .system import OVERRIDES, GearSystem, field_unit
-
-#: Units of the grid columns of a sweep result (metric units in METRIC_UNITS).
-GRID_UNITS = {"system": "-", "model": "-", "method": "-", "rpm": "rev/min",
-              "mesh_frequency": "Hz", "message": "-"}
-#: The ISO 6336-1 view of every point (issue 10; NaN where the mesh is not computed from
-#: gear geometry): resonance speed n_E1 of the pair, resonance ratio N = n1/n_E1, and
-#: K_v by method B (dytem_fast.iso6336).
-ISO_UNITS = {"n_E1": "rev/min", "resonance_ratio": "-", "kv_iso": "-"}
+from .sweep_table import (GRID_UNITS, ISO_UNITS, LIST_COLUMNS, RESPONSE_UNITS,  # noqa: F401
+                          assemble, column_units, iso_columns, response_columns, results_frame)
 
 
 @dataclass
@@ -416,175 +409,15 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
     return red, status
 
 
-def results_frame(grid: Grid, red: np.ndarray, status: np.ndarray) -> pd.DataFrame:
-    """The result table: grid labels, metrics, status and message (points not run are
-    dropped)."""
-    ran = status >= 0
-    labels = grid.labels[ran].reset_index(drop=True)
-    st = status[ran]
-    m = metrics_from_reductions(red[ran], st, grid.w0[ran], grid.static[ran])
-    m.update(order_amplitudes(red[ran], grid.settings, grid.periods[ran], st))
-    m.update(iso_columns(grid.viso, grid.variant[ran], labels["rpm"].to_numpy()))
-    m.update(response_columns(red[ran], grid.settings, st, grid.fmesh[ran]))
-    return assemble(labels, m, st, max_period=grid.settings.max_period)
-
-
-#: Units of the response columns (issue 12; only with ``poincare`` > 0)
-RESPONSE_UNITS = {"response": "-", "response_frequency": "-", "poincare_dte": "m",
-                  "poincare_force": "N"}
-#: the response columns that hold lists (Poincare samples, float64 each)
-LIST_COLUMNS = ("poincare_dte", "poincare_force")
-
-
-def response_columns(red: np.ndarray, settings: Settings, status: np.ndarray,
-                     fmesh: np.ndarray) -> dict[str, np.ndarray]:
-    """The response type columns (dytem_fast.response) of reduction rows, with
-    ``poincare`` > 0 only: ``response``, ``response_frequency`` (rotation number of a
-    quasi-periodic point, cycles per excitation period), and the Poincare samples
-    ``poincare_dte`` (m) and ``poincare_force`` (N) as lists (time order, the last
-    ``poincare`` of the recording window)."""
-    if settings.poincare == 0:
-        return {}
-    from .response import classify_rows, poincare_samples
-
-    red = np.atleast_2d(red)
-    samples = poincare_samples(red, settings)
-    ok = np.asarray(status) == K.OK
-    labels, rho = classify_rows(samples, red[:, K.R_MAX_X] - red[:, K.R_MIN_X], fmesh, ok,
-                                settings.max_period)
-    dte = np.empty(red.shape[0], dtype=object)
-    force = np.empty(red.shape[0], dtype=object)
-    for i in range(red.shape[0]):
-        dte[i] = samples[i, :, 0].copy()
-        force[i] = samples[i, :, 2].copy()
-    return {"response": labels, "response_frequency": rho, "poincare_dte": dte,
-            "poincare_force": force}
-
-
-def iso_columns(viso: tuple, variant: np.ndarray, rpm: np.ndarray) -> dict[str, np.ndarray]:
-    """The ISO_UNITS columns of points (variant index, pinion speed): n_E1, N = n1/n_E1 and
-    K_v method B of each point's variant (NaN where it has no ISO view)."""
-    out = {k: np.full(rpm.shape, np.nan) for k in ISO_UNITS}
-    for v in np.unique(variant) if len(viso) else ():
-        view = viso[v]
-        if view is None:
-            continue
-        rows = variant == v
-        out["n_E1"][rows] = view.n_E1
-        out["resonance_ratio"][rows] = rpm[rows] / view.n_E1
-        out["kv_iso"][rows] = view.kv(rpm[rows])
-    return out
-
-
-def assemble(labels: pd.DataFrame, metrics: dict, status: np.ndarray,
-             max_period: int = 8) -> pd.DataFrame:
-    """The result table from its parts, without copying the metric columns (a
-    column-wise concat; pandas copy-on-write keeps each array as its own block).
-    ``max_period``: the categories of a ``response`` column (dytem_fast.response)."""
-    dyte_nan(metrics, labels["model"].to_numpy())
-    codes = np.asarray(status, dtype=np.int64)  # the status codes are 0, 1, 2, 3
-    tail = dict(metrics)
-    if "response" in tail:  # one fixed set of categories: every part has the same schema
-        from .response import response_values
-
-        tail["response"] = pd.Categorical(tail["response"], categories=list(response_values(max_period)))
-    tail["status"] = pd.Categorical.from_codes(codes, categories=list(STATUS_NAMES.values()))
-    messages = np.array([STATUS_MESSAGES[c] for c in STATUS_NAMES], dtype=object)
-    tail["message"] = pd.array(messages[codes], dtype="string")
-    head = {c: labels[c].astype("category") if c in ("system", "model", "method") else labels[c]
-            for c in labels.columns}
-    df = pd.concat([pd.DataFrame(head, copy=False), pd.DataFrame(tail, copy=False)], axis=1)
-    df.attrs["units"] = column_units(df)
-    return df
-
-
-def column_units(df: pd.DataFrame) -> dict[str, str]:
-    units = {}
-    for col in df.columns:
-        if col in GRID_UNITS:
-            units[col] = GRID_UNITS[col]
-        elif col in METRIC_UNITS:
-            units[col] = METRIC_UNITS[col]
-        elif col in ISO_UNITS:
-            units[col] = ISO_UNITS[col]
-        elif col in RESPONSE_UNITS:
-            units[col] = RESPONSE_UNITS[col]
-        elif col.startswith(("dte_order_", "force_order_")):  # order amplitudes (issue 11)
-            units[col] = "m" if col.startswith("dte") else 'N'
-        elif col in OVERRIDES:
-            units[col] = OVERRIDES[col][0] or "-"
-        else:
-            units[col] = "-"
-    return units
-
-
 #: Points per chunk of an in-memory sweep (the reductions of one chunk are held at a time).
 SWEEP_CHUNK = 8192
 
 
-def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady",
-          settle_cycles: int = 100, record_cycles: int = 20, points_per_cycle: int = 50,
-          solver: str = "adaptive", rtol: float = 1e-6, atol: float = 1e-12, substeps: int = 8,
-          max_step: float = 0.25, max_steps: int | None = None, locate_switches: bool = True,
-          breakpoints: bool = True, threads: int | None = None, block_size: int | None = None,
-          progress: Callable[[int, int], None] | None = None, direction: str | None = None,
-          middle: bool = True, shooting: dict | None = None,
-          segments: int | None = None, orders: int = 5, poincare: int = 0,
-          max_period: int = 8, march: str | None = None) -> pd.DataFrame:
-    """Run a grid of operating points in parallel and return one row per point.
-
-    systems: a :class:`GearSystem` or a mapping name -> system.
-    rpm: pinion speeds (rev/min).
-    vary: mapping parameter -> values (names of :data:`dytem_fast.system.OVERRIDES`, e.g.
-      ``bearing_stiffness``, ``shaft_stiffness_pinion``, ``backlash``,
-      ``mesh_damping_ratio``, ``drive_torque``); the grid is the Cartesian product
-      systems x vary x rpm, in that order.
-    method, model: a string for all systems or a mapping system name -> string
-      (``model={"A-DYTE": "dyte"}``); other settings as :func:`dytem_fast.simulate`.
-    threads: worker threads (default: all cores available to the process).
-    progress: callable ``(points_done, points_total)`` called as blocks finish.
-    start="shooting" or a ``direction`` ("up", "down", "both", "none"): periodic steady
-      states by shooting, continued along speed, with ``middle``, ``segments`` and the
-      ``shooting`` options: :func:`dytem_fast.continuation.continuation_sweep` (its columns and rows).
-    poincare: Poincare samples kept per point (0: none); adds the columns ``response``,
-      ``response_frequency``, ``poincare_dte``, ``poincare_force`` (:data:`RESPONSE_UNITS`,
-      :mod:`dytem_fast.response`); ``max_period``: the longest period-k named.
-    march: "up", "down" or "both": time-marched run-up / run-down, each speed started from
-      the end state of the one before (:func:`dytem_fast.runup.march_sweep`; a ``branch``
-      column says which).
-
-    Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
-    ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), the ISO 6336-1
-    view ``n_E1``, ``resonance_ratio``, ``kv_iso`` (:data:`ISO_UNITS`), ``status`` and
-    ``message``. ``DataFrame.attrs["units"]`` maps every column to its unit. A failing
-    point gets its status and message and NaN metrics; the other rows are unaffected.
-    """
-    if (start == "shooting" or direction is not None) and (poincare or march is not None):
-        key, val = ("poincare", poincare) if poincare else ("march", march)
-        raise ValidationError(key, val, "needs a time-marching sweep (start steady or transient, "
-                              "no direction: a sweep by shooting has no Poincare samples)")
-    if start == "shooting" or direction is not None:  # steady states by shooting: continuation.py
-        from .continuation import continuation_sweep
-
-        return continuation_sweep(
-            systems, rpm, vary=vary, direction="none" if direction is None else direction,
-            method=method, model=model, middle=middle, shooting=shooting, threads=threads,
-            segments=segments, progress=progress, start="shooting" if start == "steady" else start,
-            settle_cycles=settle_cycles, record_cycles=record_cycles,
-            points_per_cycle=points_per_cycle, solver=solver, rtol=rtol, atol=atol,
-            substeps=substeps, max_step=max_step, max_steps=max_steps,
-            locate_switches=locate_switches, breakpoints=breakpoints)
-    settings = Settings(method="ste", model="dytem", start=start, settle_cycles=settle_cycles,
-                        record_cycles=record_cycles, points_per_cycle=points_per_cycle,
-                        solver=solver, rtol=rtol, atol=atol, substeps=substeps,
-                        max_step=max_step, max_steps=max_steps,
-                        locate_switches=locate_switches, breakpoints=breakpoints,
-                        orders=orders, poincare=poincare, max_period=max_period)
-    if march is not None:  # a run-up / run-down: each speed from the last one's end state
-        from .runup import march_sweep
-
-        return march_sweep(systems, rpm, march, vary=vary, settings=settings, method=method,
-                           model=model, threads=threads, progress=progress)
+def grid_sweep(systems, rpm, *, settings: Settings, vary=None, method="ste", model="dytem",
+               threads: int | None = None, block_size: int | None = None,
+               progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+    """The table of a time-marching sweep (every point on its own from ``settings``'
+    start), in memory: :func:`dytem_fast.sweep` without shooting or a run-up."""
     grid = build_grid(systems, rpm, vary=vary, settings=settings, method=method, model=model)
     # in chunks, so that the kernel's reductions (0.4 kB a point) are held for one chunk
     # only; the metrics go straight into the table's columns
@@ -606,3 +439,11 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
         status_all[rows] = status
         del red, m
     return assemble(grid.labels, cols, status_all, max_period=settings.max_period)
+
+
+def __getattr__(name):
+    if name == "sweep":  # moved to dytem_fast._sweep_dispatch; kept for callers until issue 13 lands
+        from ._sweep_dispatch import sweep
+
+        return sweep
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
