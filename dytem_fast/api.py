@@ -137,9 +137,7 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
     if march is not None:  # a run-up / run-down: each speed from the last one's end state
         return march_sweep(systems, rpm, march, vary=vary, settings=settings, method=method,
                            model=model, threads=threads, progress=progress)
-    # the threaded grid march, in chunks (sweeper.sweep: its start and direction are those of
-    # a grid here, so it dispatches no further)
-    return sweeper.sweep(systems, rpm, vary=vary, method=method, model=model, threads=threads,
-                      block_size=block_size, progress=progress,
-                      **_run_settings(given, [n for n in SETTING_NAMES
-                                              if n not in ("method", "model")]))
+    # the threaded grid march, in chunks
+    return sweeper.grid_sweep(systems, rpm, settings=settings, vary=vary, method=method,
+                              model=model, threads=threads, block_size=block_size,
+                              progress=progress)

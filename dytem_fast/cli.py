@@ -175,7 +175,7 @@ def _march_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_poin
     from .errors import ValidationError
     from .results import to_table, write_atomic
     from .store import REFERENCE_CYCLES, _systems_provenance, work_units
-    from ._sweep_dispatch import sweep as run
+    from .api import sweep as run
 
     for name, value, given in (("--scheduler", scheduler, scheduler is not None),
                                ("--resume", resume, resume),

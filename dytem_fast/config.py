@@ -317,7 +317,6 @@ def check_grid_size(n: int) -> None:
                                          "one sweep file; split it (e.g. one file per case)")
 
 
-_check_grid_size = check_grid_size  # the old name (dytem_fast.store); kept until issue 13 lands
 
 
 def _some_values(vals: list) -> list:

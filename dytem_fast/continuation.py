@@ -79,13 +79,12 @@ import pandas as pd
 
 from .errors import ValidationError
 from .interrupt import clear_pool_stop, stop_pool_calls
-from .kernel.pack import Settings
+from .options import DIRECTIONS, Settings, ShootingOptions, check_continuation
 from .branches import (COEXIST_TOLERANCE, END_POINTS, END_REFINE, JUMP_AMPLITUDE,  # noqa: F401
                        JUMP_CONTRAST, JUMP_TOLERANCE, _branch, _distinct, _join, _middle, _Row)
-from .shooting import ShootingOptions, response_type, table_period_cycles
+from .shooting import response_type, table_period_cycles
 from .sweeper import build_grid, default_threads, results_frame, column_units
 
-DIRECTIONS = ("up", "down", "both", "none")
 BRANCH_ORDER = {"up": 0, "down": 1, "middle": 2, "none": 3}
 #: speed segments: a branch is cut into segments, run in parallel, until the sweep has
 #: at least this many tasks (so that 8 cores have work even for one line)...
@@ -222,22 +221,18 @@ def plan_continuation(systems, rpm, *, vary=None, direction: str = "both", metho
                       segments: int | None = None, **settings) -> ContinuationRun:
     """Check the arguments of :func:`continuation_sweep` (less ``threads``,
     ``progress``, ``stop``) and build its grid: everything but the run."""
-    if direction not in DIRECTIONS:
-        raise ValidationError("direction", direction, f"must be one of {', '.join(DIRECTIONS)}")
+    checked = check_continuation(direction, bool(middle) if isinstance(middle, np.bool_) else middle,
+                                 int(segments) if isinstance(segments, np.integer) else segments,
+                                 shooting)  # the one place continuation options are checked
     start = settings.pop("start", "shooting")
     if start != "shooting":
         raise ValidationError("start", start, "continuation sweeps use start = \"shooting\"")
-    if not isinstance(middle, (bool, np.bool_)):
-        raise ValidationError("middle", middle, "must be true or false")
-    opts = ShootingOptions.from_any(shooting)
+    opts = ShootingOptions.from_any(checked["shooting"])
     unknown = set(settings) - set(Settings.__dataclass_fields__)
     if unknown:
         key = sorted(unknown)[0]
         raise ValidationError(key, settings[key], "unknown setting")
     run_set = Settings(start="shooting", **settings)
-    if segments is not None and (isinstance(segments, bool) or not isinstance(segments, (int, np.integer))
-                                 or segments < 1):
-        raise ValidationError("segments", segments, "must be a whole number >= 1 (or None: automatic)")
     grid = build_grid(systems, rpm, vary=vary, settings=run_set, method=method, model=model)
     n_rpm = int(np.atleast_1d(np.asarray(rpm, dtype=float)).size)
     n_dirs = 2 if direction == "both" else 1

@@ -22,24 +22,13 @@ import pandas as pd
 
 from .errors import ValidationError
 
-#: march directions: "both" runs "up" then "down" (two chains per system variant)
-MARCHES = ("up", "down", "both")
-
-
-def check_march(march, rpm: np.ndarray) -> tuple[str, ...]:
-    if march not in MARCHES:
-        raise ValidationError("march", march, f"must be one of {', '.join(MARCHES)}")
-    if np.unique(rpm).size != rpm.size:
-        raise ValidationError("rpm", rpm.tolist() if rpm.size < 20 else f"{rpm.size} speeds",
-                              "a run-up / run-down steps along speed: distinct speeds needed "
-                              "(a speed given twice)")
-    return ("up", "down") if march == "both" else (march,)
+from .options import MARCHES, check_march  # noqa: F401  (the march directions, defined once)
 
 
 def march_sweep(systems, rpm, march: str, *, vary=None, settings, method="ste", model="dytem",
                 threads: int | None = None, progress=None) -> pd.DataFrame:
     """The sweep's rows for a run-up ("up"), run-down ("down") or both, each speed from
-    the previous speed's end state; columns as :func:`dytem_fast.sweeper.sweep` plus
+    the previous speed's end state; columns as :func:`dytem_fast.sweep` plus
     ``branch`` (the direction of the row's chain). Rows in chain order."""
     from .kernel import dopri5 as K  # here: loading a sweep file must not import numba
     from .sweeper import build_grid, default_threads, results_frame

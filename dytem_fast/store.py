@@ -57,7 +57,7 @@ import numpy as np
 
 from .backends.base import IncompleteSweep  # noqa: F401  (raised by the run and the merge)
 from .backends.jobs import GridJob, encode_part, job_of, part_frame, points_match  # noqa: F401
-from .config import MAX_POINTS, _check_grid_size  # noqa: F401  (grids above MAX_POINTS are refused)
+from .config import MAX_POINTS, check_grid_size  # noqa: F401  (grids above MAX_POINTS are refused)
 from .errors import ValidationError
 # the store's modules, and their names here (tests and callers use them as store.X)
 from .storage.layout import (  # noqa: F401
@@ -179,7 +179,7 @@ def _check_options(spec, layout: str, chunk_points, threads) -> None:
         raise ValidationError("chunk_points", chunk_points, "must be a whole number >= 1")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
         raise ValidationError("threads", threads, "must be a whole number >= 1")
-    _check_grid_size(spec.n_points)  # the rule of load_sweep (a spec may also be built in code)
+    check_grid_size(spec.n_points)  # the rule of load_sweep (a spec may also be built in code)
 
 
 def _chunk_points(spec, job, backend, scheduler, threads, est, chunk_points) -> int | None:

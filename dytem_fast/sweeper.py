@@ -440,10 +440,3 @@ def grid_sweep(systems, rpm, *, settings: Settings, vary=None, method="ste", mod
         del red, m
     return assemble(grid.labels, cols, status_all, max_period=settings.max_period)
 
-
-def __getattr__(name):
-    if name == "sweep":  # moved to dytem_fast._sweep_dispatch; kept for callers until issue 13 lands
-        from ._sweep_dispatch import sweep
-
-        return sweep
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -440,7 +440,7 @@ def test_cli_subprocess_system_file(tmp_path, text, key):
     rpm=st.floats(1.0, 1e6))
 def test_extreme_valid_input_runs_to_a_status(changes, rpm):
     """Every run has a step budget: stiff, undamped, violent systems end with a status."""
-    from dytem_fast.sweeper import sweep
+    from dytem_fast.api import sweep
 
     system = preset("ozguven1991-C").replace(**changes)
     t0 = time.perf_counter()

@@ -52,11 +52,12 @@ LAYERS = {
     # 6 one operating point
     "simulation": 6, "periodmap": 6, "shooting": 6, "response": 6,
     # 7 many points
-    "sweeper": 7, "runup": 7, "continuation": 7, "arclength": 7,
+    "sweeper": 7, "sweep_table": 7, "runup": 7, "continuation": 7, "branches": 7,
+    "arclength": 7, "bifurcations": 7,
     # 8 the public entry points
     "api": 8,
     # 9 where sweeps run and land
-    "backends": 9, "store": 9, "distributed": 9,
+    "backends": 9, "storage": 9, "store": 9, "distributed": 9,
     # 10 reports and the command line
     "summary": 10, "plots": 10, "cli": 10, "cli_common": 10, "cli_inspect": 10,
     "cli_results": 10,
@@ -69,37 +70,11 @@ MAX_FUNCTION_LINES = 80
 STEPPING_LOOP = {"kernel.driver.march"}
 MAX_STEPPING_LOOP_LINES = 170
 
-#: Violations present at the base of issue 13 (7e737b9) in files owned by its other
-#: parts (13k kernel, 13o options/solve/api, 13b backends/store/sweep), one line each,
-#: grouped by the part that removes them. Remove a line when its violation is gone (the
-#: test names the stale ones). A "circle:" line is one import that lies on an import
-#: circle: breaking a circle removes every line of it, including the imports that are
-#: fine on their own (plots -> plots._common is on the circle only through
-#: simulation -> plots and plots._common -> config).
-KNOWN_VIOLATIONS = {
-    # 13o: config parses only (no numba, no solver): config -> kernel.pack, shooting, ...
-    # 13o: simulate dispatches to shooting, which builds simulation.Response
-    # 13o: simulation draws plots (simulation.Response.plot) and plots._common reads config
-    # 13o: long modules and functions
-    # 13b: sweep dispatches to continuation_sweep and run-ups; continuation and arclength
-    # reach back into sweeper, shooting and simulation
-    "circle: sweeper -> continuation",
-    "circle: sweeper -> runup",
-    "circle: runup -> sweeper",
-    "circle: continuation -> sweeper",
-    # 13b: only IncompleteSweep flows back from store to distributed
-    "circle: distributed -> store",
-    "circle: store -> distributed",
-    # 13b: long modules and functions
-    "long module: arclength",
-    "long module: continuation",
-    "long module: store",
-    "long module: sweeper",
-    "long function: continuation.continuation_sweep",
-    "long function: store._execute",
-    # 13k: the kernel in named parts
-    "long function: kernel.output.record",
-}
+#: Violations accepted on purpose, one line each, in the test's own words
+#: ("long function: kernel.output.record", "circle: a -> b", "upward: a -> b"). Empty:
+#: the package meets every rule. A listed violation that no longer occurs fails the test
+#: too (it names the stale line), so the list can only shrink.
+KNOWN_VIOLATIONS: set[str] = set()
 
 
 # --------------------------------------------------------------------------- reading

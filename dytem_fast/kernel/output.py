@@ -111,6 +111,29 @@ def sample_poincare(red, r, ppc, period, y, p, w):
     red[start] = q + 1.0
 
 
+@njit(inline="always", **JIT)
+def support_loads(y, p, w):
+    """The bearing displacements, bearing forces and shaft torques at state ``y`` under the
+    mesh force ``w``: (y1, y2, fb1, fb2, tq1, tq2). DYTE has no bearings or shafts (the
+    bearing forces are the mesh force, the torques NaN); quasi-static bearings deflect
+    statically under W (mesh_force)."""
+    y1 = y[8]
+    y2 = y[10]
+    if p[P_MODEL] == MODEL_DYTE:
+        return y1, y2, w, -w, math.nan, math.nan
+    if p[P_MODEL] == MODEL_QSB:
+        y1 = w / p[P_K1]
+        y2 = -w / p[P_K2]
+        fb1 = w
+        fb2 = -w
+    else:
+        fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
+        fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
+    tq1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
+    tq2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
+    return y1, y2, fb1, fb2, tq1, tq2
+
+
 @njit(**JIT)
 def record(j, t, y, p, mesh, eng, window, red, hist, prev_reg):
     """Evaluate the outputs at output point ``j`` (time t, state y) and fold them into the
@@ -130,26 +153,8 @@ def record(j, t, y, p, mesh, eng, window, red, hist, prev_reg):
             red[R_PRE_N] += 1.0
         return reg
     dyte = p[P_MODEL] == MODEL_DYTE
-    qsb = p[P_MODEL] == MODEL_QSB
     dte = p[P_R1] * y[2] - p[P_R2] * y[4]
-    y1 = y[8]
-    y2 = y[10]
-    if dyte:
-        fb1 = w
-        fb2 = -w
-        tq1 = math.nan
-        tq2 = math.nan
-    else:
-        if qsb:  # the static bearing deflections under W (mesh_force)
-            y1 = w / p[P_K1]
-            y2 = -w / p[P_K2]
-            fb1 = w
-            fb2 = -w
-        else:
-            fb1 = p[P_K1] * y[8] + p[P_C1] * y[9]
-            fb2 = p[P_K2] * y[10] + p[P_C2] * y[11]
-        tq1 = p[P_KT1] * (y[0] - y[2]) + p[P_CT1] * (y[1] - y[3])
-        tq2 = p[P_KT2] * (y[4] - y[6]) + p[P_CT2] * (y[5] - y[7])
+    y1, y2, fb1, fb2, tq1, tq2 = support_loads(y, p, w)
     phi = p[P_FMESH] * t
     # the largest pair force and root stresses: w times the largest (w >= 0) or the
     # smallest (w < 0) share (and share x stress per unit load) of the pairs in contact
