@@ -101,13 +101,13 @@ def mesh(source: str = typer.Argument(..., help="Preset name, system TOML, or ge
     own.check_figure_output(plot, "--plot", force)
     own.check_replaceable(report, "--report", "a stiffness report", own.is_own_report, force)
     table, system = load_mesh_and_system(source)
-    if table.rebuild is not None and table.rebuild[0] == "from_geometry":
-        pair = table.rebuild[1]["pair"]
+    if table.rebuild is not None and table.rebuild.name == "from_geometry":
+        pair = table.rebuild.options["pair"]
         typer.echo("gear geometry (SI units, path points A-E from the pinion's tangent point T1):")
         for key, val in pair.summary().items():
             name, unit = key.rsplit(" ", 1)
             typer.echo(f"  {name:<32} {val:.6g} {unit.strip('[]')}")
-        mods = table.rebuild[1].get("modifications")
+        mods = table.rebuild.options.get("modifications")
         if mods is not None:
             typer.echo(f"  modifications: {mods}")
     typer.echo(f"mesh table: {table.source}, {table.samples} samples over {table.period:g} mesh cycle(s), "

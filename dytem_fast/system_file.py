@@ -230,7 +230,7 @@ def _with_iso(system, iso_spec, where: str):
     if iso_spec is None:
         return system
     rebuild = system.mesh.rebuild
-    if rebuild is None or rebuild[0] != "from_geometry":
+    if rebuild is None or rebuild.name != "from_geometry":
         raise ValidationError(f"{where}iso", "[iso]", "has no effect: the ISO 6336-1 view needs a mesh computed "
                                                      "from gear geometry ([gears])")
     opts = IsoOptions.from_mapping(iso_spec, where)

@@ -206,8 +206,7 @@ def test_rebuild_is_a_callable_that_pickles_and_compares_by_content():
     assert back.rebuild == t.rebuild and back.rebuild.builder == MeshTable.from_geometry
     np.testing.assert_array_equal(back.rebuild(0.5 * W0).static_te, t.rebuild(0.5 * W0).static_te)
     assert t.rebuild != t.rebuild.with_options(samples_per_cycle=32)
-    name, options = t.rebuild  # the old (name, kwargs) pair, kept until issue 13 lands
-    assert (name, options) == (t.rebuild[0], t.rebuild[1]) == ("from_geometry", t.rebuild.options)
+    assert t.rebuild.name == "from_geometry"
     rect = MeshTable.rectangular(3e8, 1.5)
     assert rect.rebuild.name == "rectangular" and pickle.loads(pickle.dumps(rect)).rebuild == rect.rebuild
     assert rect.scaled(4e8).mean_stiffness == pytest.approx(4e8, rel=1e-12)

@@ -94,13 +94,6 @@ class Rebuild:
         """The same constructor with some options changed."""
         return Rebuild(self.builder, {**self.options, **changes})
 
-    # (name, options) as a pair: moved to .name and .options; kept for callers until issue 13 lands
-    def __iter__(self):
-        return iter((self.name, self.options))
-
-    def __getitem__(self, i):
-        return (self.name, self.options)[i]
-
 
 @dataclass(frozen=True, eq=False)
 class MeshTable:

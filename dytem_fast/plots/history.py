@@ -117,10 +117,10 @@ def plot_mesh(mesh, axes=None, *, title: str | None = None):
     axes[1].set_xlabel("mesh position φ (mesh cycles)")
     axes[1].set_ylabel(f"loaded STE x_s at {mesh.static_load:.4g} N (µm)")
     xi = np.linspace(0.0, mesh.contact_ratio, 400, endpoint=False)
-    if mesh.rebuild is not None and mesh.rebuild[0] == "from_geometry":
+    if mesh.rebuild is not None and mesh.rebuild.name == "from_geometry":
         from ..mesh.stiffness import pair_stiffness
 
-        opts = mesh.rebuild[1]
+        opts = mesh.rebuild.options
         ks = pair_stiffness(opts["pair"], xi, n_points=opts.get("n_points", 32))
         axes[2].plot(xi, ks * to_n_mm_um, lw=1.3)
         axes[2].set_ylabel("one tooth pair: stiffness (N/(mm·µm))")
