@@ -54,11 +54,11 @@ class _Profile:
         self.in_jacobian = False
 
     def __enter__(self):
-        from dytem_fast import shooting
+        from dytem_fast import periodmap
         from dytem_fast.kernel import dopri5
 
-        self._mods = (dopri5, shooting.PeriodMap)
-        self._run, self._jac = dopri5.run_point, shooting.PeriodMap.jacobian
+        self._mods = (dopri5, periodmap.PeriodMap)
+        self._run, self._jac = dopri5.run_point, periodmap.PeriodMap.jacobian
         run, jac, prof = self._run, self._jac, self
 
         def timed(*args):
@@ -82,7 +82,7 @@ class _Profile:
                 prof.in_jacobian = False
 
         dopri5.run_point = timed
-        shooting.PeriodMap.jacobian = jacobian
+        periodmap.PeriodMap.jacobian = jacobian
         return self
 
     def __exit__(self, *exc):

@@ -58,7 +58,8 @@ import numpy as np
 from .bifurcations import (BRANCH_END_KINDS, COMPLEX_TOL, TESTS, BranchEnd,  # noqa: F401
                            _crossing_multiplier, crossing_kinds, interpolate_crossing)
 from .kernel import dopri5 as K
-from .shooting import PeriodMap, Reduction, ShootingOptions, floquet
+from .options import ShootingOptions
+from .periodmap import PeriodMap, Reduction, floquet
 
 #: rpm per unit of the scaled speed r in the arclength metric |du|^2 + |dr|^2. A step of
 #: System A's branches moves u by about 1e-3 to 1e-2 energy units per rpm, so with 100
@@ -108,19 +109,19 @@ class SpeedMaps:
     entry (``pack.params_vector``: z1 n / 60), scaled to the speed. At ``rpm_ref`` the
     map is exactly the one :mod:`dytem_fast.continuation` uses. Counts every run."""
 
-    def __init__(self, p, table, settings, red: Reduction, cycles: int, rpm_ref: float,
+    def __init__(self, p, table, settings, space: Reduction, cycles: int, rpm_ref: float,
                  fd_step: float = 1e-3, pool=None):
-        self.p, self.table, self.settings, self.red = p, table, settings, red
+        self.p, self.table, self.settings, self.space = p, table, settings, space
         self.cycles, self.rpm_ref = int(cycles), float(rpm_ref)
         self.fd_step, self.pool = fd_step, pool
-        self.counter = PeriodMap(p, table, settings, red, cycles, fd_step, pool)  # totals
+        self.counter = PeriodMap(p, table, settings, space, cycles, fd_step, pool)  # totals
 
     def at(self, rpm: float) -> PeriodMap:
         p = self.p
         if rpm != self.rpm_ref:
             p = self.p.copy()
             p[K.P_FMESH] = self.p[K.P_FMESH] * (rpm / self.rpm_ref)
-        return PeriodMap(p, self.table, self.settings, self.red, self.cycles, self.fd_step,
+        return PeriodMap(p, self.table, self.settings, self.space, self.cycles, self.fd_step,
                          self.pool)
 
     def _add(self, pm: PeriodMap) -> None:
@@ -359,8 +360,8 @@ def solutions_at(maps: SpeedMaps, arc: Arc, rpm: float, opts: ShootingOptions | 
     """Every orbit of the traced branch at speed ``rpm``: the arc's crossings of that
     speed (linear interpolation between the two points either side), each polished by
     Newton on the period map at exactly ``rpm``. Returns a list of
-    :class:`~dytem_fast.shooting.NewtonResult` (converged ones), in arc order."""
-    from .shooting import newton
+    :class:`~dytem_fast.periodmap.NewtonResult` (converged ones), in arc order."""
+    from .periodmap import newton
 
     opts = opts or ShootingOptions()
     pm = maps.at(rpm)
@@ -409,7 +410,8 @@ def arclength_continuation(system, rpm_start: float, *, rpm_min: float, rpm_max:
     from .errors import ValidationError
     from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
     from .kernel.pack import Settings
-    from .shooting import reduction, solve, table_period_cycles
+    from .periodmap import reduction
+    from .shooting import solve, table_period_cycles
     from .simulation import point_metrics
 
     if direction not in ("up", "down"):
@@ -428,13 +430,13 @@ def arclength_continuation(system, rpm_start: float, *, rpm_min: float, rpm_max:
     p = params_vector(system, rpm_start, st)
     base = initial_state(system, st)
     table = table_arrays(system.mesh)
-    red = reduction(p, base)
+    space = reduction(p, base)
     first = solve(p, table, st, base, opts, guesses=[base if guess is None else guess],
-                  red=red)
+                  space=space)
     if not first.converged:
         raise ValidationError("rpm_start", rpm_start, "no periodic orbit found there to "
                               f"continue ({first.message})")
-    maps = SpeedMaps(p, table, st, red, first.orbit.cycles, rpm_start, opts.fd_step)
+    maps = SpeedMaps(p, table, st, space, first.orbit.cycles, rpm_start, opts.fd_step)
     sign = 1.0 if direction == "up" else -1.0
     a = start_point(maps, first.orbit.u, rpm_start, sign, opts)
     if a is None:
@@ -454,7 +456,7 @@ def arclength_continuation(system, rpm_start: float, *, rpm_min: float, rpm_max:
                      "response": f"period-{maps.cycles // tcyc}"})
     df = pd.DataFrame(rows)
     df.attrs["branch_ends"] = [e.as_dict() for e in arc.ends]
-    df.attrs["orbit_states"] = np.array([red.state(q.u) for q in arc.points])
+    df.attrs["orbit_states"] = np.array([space.state(q.u) for q in arc.points])
     df.attrs["stop_reason"] = arc.reason
     df.attrs["arc"] = arc
     df.attrs["maps"] = maps

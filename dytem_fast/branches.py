@@ -14,7 +14,9 @@ import numpy as np
 
 from .kernel import dopri5 as K
 from .kernel.pack import Settings
-from .shooting import Outcome, ShootingOptions, reduction, solve, table_period_cycles
+from .options import ShootingOptions
+from .periodmap import reduction
+from .shooting import Outcome, solve, table_period_cycles
 
 
 #: distance from the predicted orbit (energy units of the reduced coordinates, i.e. the
@@ -118,7 +120,7 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
     base = grid.y0(rows[0])
     table = grid.table(rows[0])
     ncyc = table_period_cycles(table[2])
-    red = reduction(grid.point_params(rows[0]), base)
+    space = reduction(grid.point_params(rows[0]), base)
     speeds = grid.labels["rpm"].to_numpy()
     for i in rows:
         if stop is not None and stop.is_set():
@@ -128,23 +130,23 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
         prev = out_rows[-1] if out_rows else prev0
         if branch == "none" or prev is None:
             res = solve(p, table, settings, base, opts, guesses=[base], march_from=base,
-                        accept=lambda r, mmax: mmax < 1.0, pool=pool, red=red)
-            row = _Row(int(i), branch, res, False, red.coords(res.end_state))
+                        accept=lambda r, mmax: mmax < 1.0, pool=pool, space=space)
+            row = _Row(int(i), branch, res, False, space.coords(res.end_state))
         else:
             guesses_u, pred, tol = _predict(hist_u, hist_r, rpm, prev)
 
             def accept(r, mmax, pred=pred, tol=tol):
                 return mmax < 1.0 and float(np.linalg.norm(r.u - pred)) <= tol
 
-            guesses = [red.state(g) for g in guesses_u] or [prev.out.end_state]
+            guesses = [space.state(g) for g in guesses_u] or [prev.out.end_state]
             orbit = prev.out.orbit
             # a period-k branch is continued on the k-period map
             period = orbit.cycles // ncyc if orbit is not None and ncyc else 1
             jac0 = orbit.monodromy if orbit is not None else None
             res = solve(p, table, settings, base, opts, guesses=guesses,
                         march_from=prev.out.end_state, jac0=jac0, accept=accept, pool=pool,
-                        red=red, period=max(1, period))
-            u_new = red.coords(res.end_state)
+                        space=space, period=max(1, period))
+            u_new = space.coords(res.end_state)
             # a branch of orbits ends where continuation had to fall back to marching and
             # did not come back to the predicted orbit
             ended = bool(res.marched and hist_u and not (
@@ -152,7 +154,7 @@ def _branch(grid, rows: np.ndarray, branch: str, settings: Settings, opts: Shoot
             row = _Row(int(i), branch, res, False, u_new)
             if ended:
                 prev.end, prev.end_rpm, prev.end_mu = _branch_end(
-                    grid, prev, rpm, res, pred, tol, settings, opts, pool, red, table)
+                    grid, prev, rpm, res, pred, tol, settings, opts, pool, space, table)
                 hist_u, hist_r = [], []
             before = out_rows[-2] if len(out_rows) >= 2 else None
             if (ended or not _on_branch(prev)) and _jumps(grid, before, prev, row):
@@ -217,7 +219,7 @@ def _jumps(grid, before: _Row | None, prev: _Row, row: _Row) -> bool:
 
 
 def _branch_end(grid, prev: _Row, rpm_next: float, res: Outcome, pred, tol: float,
-                settings: Settings, opts: ShootingOptions, pool, red,
+                settings: Settings, opts: ShootingOptions, pool, space,
                 table) -> tuple[str, float, complex]:
     """How the branch of orbits whose last orbit is ``prev`` ends before ``rpm_next``
     (``res``: the solve there; ``pred``, ``tol``: the predicted orbit and the
@@ -253,7 +255,7 @@ def _branch_end(grid, prev: _Row, rpm_next: float, res: Outcome, pred, tol: floa
                 at, mult = interpolate_crossing(kinds[0], rpm0, orbit.multipliers, rpm_next, mu)
                 return ("branch-point" if kinds[0] == "fold" else kinds[0], at, mult)
     delta = rpm_next - rpm0
-    maps = SpeedMaps(grid.point_params(prev.index), table, settings, red, orbit.cycles, rpm0,
+    maps = SpeedMaps(grid.point_params(prev.index), table, settings, space, orbit.cycles, rpm0,
                      opts.fd_step, pool)
     a = start_point(maps, orbit.u, rpm0, delta, opts)
     if a is None:
@@ -334,7 +336,7 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
     mid_opts = dataclasses.replace(opts, fallback=False, subharmonic=False)
     # one line of the grid: static state, table and reduced coordinates as in _branch
     base, table = grid.y0(idx[0]), grid.table(idx[0])
-    red = reduction(grid.point_params(idx[0]), base)
+    space = reduction(grid.point_params(idx[0]), base)
     found: dict[int, _Row] = {}
     tried: set[tuple[int, int | None]] = set()
 
@@ -345,7 +347,7 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
             return
         tried.add(key)
         p = grid.point_params(i)
-        guesses = [red.state(0.5 * (up.u + dn.u))]
+        guesses = [space.state(0.5 * (up.u + dn.u))]
         jac0 = None
         if neighbour is not None:
             guesses.insert(0, neighbour.out.end_state)
@@ -356,9 +358,9 @@ def _middle(grid, ups: dict, downs: dict, idx: list[int], settings: Settings,
                     and float(np.linalg.norm(r.u - dn.u)) > COEXIST_TOLERANCE)
 
         res = solve(p, table, settings, base, mid_opts, guesses=guesses, jac0=jac0,
-                    accept=accept, pool=pool, red=red)
+                    accept=accept, pool=pool, space=space)
         if res.converged:
-            found[i] = _Row(int(i), "middle", res, False, red.coords(res.end_state))
+            found[i] = _Row(int(i), "middle", res, False, space.coords(res.end_state))
 
     for order in (idx, idx[::-1]):
         prev = None

@@ -20,7 +20,7 @@ Sweep file::
     # start = "shooting": periodic steady states (dytem_fast.continuation), with
     # direction = "up" | "down" | "both" | "none", middle = true, segments = 4
     # (speed segments per branch run in parallel; default automatic), and a
-    # [settings.shooting] table of dytem_fast.shooting.ShootingOptions (tol = 1e-6, ...)
+    # [settings.shooting] table of dytem_fast.options.ShootingOptions (tol = 1e-6, ...)
     # poincare = 256, max_period = 8: Poincare samples and response type (issue 12);
     # march = "up" | "down" | "both": time-marched run-up / run-down (dytem_fast.runup)
     [[case]]                            # one or more systems

@@ -156,7 +156,7 @@ def continuation_sweep(systems, rpm, *, vary=None, direction: str = "both", meth
     order: each line is swept in increasing speed for ``"up"``, decreasing for
     ``"down"``). direction: ``"up"``, ``"down"``, ``"both"`` or ``"none"`` (module
     docstring). middle: with ``"both"``, also seek the unstable middle orbit where the
-    branches coexist. shooting: :class:`dytem_fast.shooting.ShootingOptions` as a
+    branches coexist. shooting: :class:`dytem_fast.options.ShootingOptions` as a
     mapping. threads: worker threads (default all cores). segments: speed segments per
     branch, run in parallel and joined (module docstring, "Parallelism"); None: automatic
     (a function of the grid, not of ``threads``). settings: the run settings of

@@ -117,11 +117,6 @@ class PeriodMap:
         self.events = 0
         self.max_err = 0.0
 
-    @property
-    def red(self) -> Reduction:
-        """moved to ``space``; kept for callers until issue 13 lands"""
-        return self.space
-
     def _kernel(self, z0, n_settle: int, n_record: int, hist=None, size: int | None = None):
         """One kernel run from state z0 (no counting): (status, reductions). size: the
         reduction array's length, default ``Settings.reduction_size``; a longer one (a

@@ -117,17 +117,11 @@ import numpy as np
 
 from .kernel import dopri5 as kernel
 from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
-from .options import Settings
+from .options import Settings, ShootingOptions
+from .periodmap import (PeriodMap, Reduction, candidate_periods, flip_kick,
+                        floquet, least_period, newton, reduction)
 from .schema import STATUS_MESSAGES, STATUS_NAMES
 from .simulation import Response, point_metrics
-# the numerics moved to dytem_fast.periodmap; the names are kept here for callers
-from .periodmap import (FLIP_KICK, PERIOD_CANDIDATES, PERIOD_RETURN, NewtonResult,  # noqa: F401
-                        PeriodMap, Reduction, candidate_periods, flip_kick, floquet,
-                        least_period, newton, poincare_points, reduction)
-
-# moved to dytem_fast.options; kept for callers until issue 13 lands
-from .options import SHOOTING_MAX_PERIOD as MAX_PERIOD, SHOOTING_TOL as TOL  # noqa: E402,F401
-from .options import ShootingOptions  # noqa: E402,F401
 
 # ====================================================================== one point
 @dataclass
@@ -185,8 +179,7 @@ def table_period_cycles(period: float) -> int | None:
 
 def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions, *,
           guesses=(), march_from: np.ndarray | None = None, jac0=None, history: bool = False,
-          accept=None, pool=None, space: Reduction | None = None, period: int = 1,
-          red: Reduction | None = None) -> Outcome:
+          accept=None, pool=None, space: Reduction | None = None, period: int = 1) -> Outcome:
     """Shoot for the periodic steady state of one operating point and record it.
 
     p: kernel parameter vector; table: ``pack.table_arrays`` tuple; base: the static
@@ -207,7 +200,6 @@ def solve(p, table, settings: Settings, base: np.ndarray, opts: ShootingOptions,
     (time marching would leave it), and the message says so. After a fallback march only
     a stable orbit is accepted.
     """
-    space = space if space is not None else red  # red: the old name of ``space``
     shot = _Shot(p, table, settings, reduction(p, base) if space is None else space, opts,
                  history, pool)
     guesses = [np.asarray(g, float) for g in guesses] or [shot.space.base.copy()]

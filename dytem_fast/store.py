@@ -1,7 +1,7 @@
 """Chunked, resumable sweeps written as Parquet parts: the one entry point of ``dytem sweep``.
 
 :func:`run_sweep` cuts the grid into *chunks* of consecutive grid rows, runs them on
-local threads or on a Dask cluster (:mod:`dytem_fast.distributed`), and writes every
+local threads or on a Dask cluster (:mod:`dytem_fast.backends.dask`), and writes every
 finished chunk at once as its own Parquet part, so that a crash, a killed worker or
 Ctrl-C loses at most the chunks in flight, and ``resume=True`` computes only the
 missing ones.

@@ -19,7 +19,7 @@ from dytem_fast.continuation import continuation_sweep
 from dytem_fast.errors import ValidationError
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector
 from dytem_fast.mesh.table import MeshTable
-from dytem_fast.shooting import floquet, reduction
+from dytem_fast.periodmap import floquet, reduction
 
 from test_shooting import _linear_multipliers
 

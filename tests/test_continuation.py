@@ -19,7 +19,7 @@ from dytem_fast.errors import ValidationError
 from dytem_fast.kernel import dopri5 as K
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
 from dytem_fast.modes import natural_frequencies, resonance_speeds
-from dytem_fast.shooting import PeriodMap, reduction
+from dytem_fast.periodmap import PeriodMap, reduction
 
 #: 250 rpm steps: coarse for CI time, fine enough for continuation to stay on a branch.
 RPM = np.arange(5500.0, 11001.0, 250.0)

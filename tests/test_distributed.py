@@ -11,7 +11,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from dytem_fast import store  # noqa: E402
-from dytem_fast.distributed import connect, parse_scheduler, task_threads  # noqa: E402
+from dytem_fast.backends.dask import connect, parse_scheduler, task_threads  # noqa: E402
 from dytem_fast.errors import ValidationError  # noqa: E402
 from dytem_fast.results import read_results  # noqa: E402
 from dytem_fast.store import run_sweep  # noqa: E402

@@ -86,7 +86,7 @@ def test_options_of_other_modules_are_the_same_objects_or_values():
     from dytem_fast import continuation, runup, shooting
     from dytem_fast.kernel import pack
 
-    assert pack.Settings is options.Settings and shooting.ShootingOptions is options.ShootingOptions
+    assert pack.Settings is options.Settings
     assert continuation.DIRECTIONS == options.DIRECTIONS and runup.MARCHES == options.MARCHES
 
 

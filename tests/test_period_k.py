@@ -18,7 +18,8 @@ from dytem_fast.kernel import dopri5 as K
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast import shooting as S
-from dytem_fast.shooting import PeriodMap, ShootingOptions, floquet, reduction
+from dytem_fast.options import ShootingOptions
+from dytem_fast.periodmap import PeriodMap, floquet, reduction
 
 from test_shooting import _linear_multipliers
 

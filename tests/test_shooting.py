@@ -17,7 +17,7 @@ from dytem_fast import simulate
 from dytem_fast.errors import ValidationError
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.modes import matrices
-from dytem_fast.shooting import ShootingOptions
+from dytem_fast.options import ShootingOptions
 
 TE_AMPLITUDE = 0.02  # of the static deflection W0/k: the response stays in contact
 

@@ -57,7 +57,7 @@ LAYERS = {
     # 8 the public entry points
     "api": 8,
     # 9 where sweeps run and land
-    "backends": 9, "storage": 9, "store": 9, "distributed": 9,
+    "backends": 9, "storage": 9, "store": 9,
     # 10 reports and the command line
     "summary": 10, "plots": 10, "cli": 10, "cli_common": 10, "cli_inspect": 10,
     "cli_results": 10,

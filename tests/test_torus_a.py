@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 from dytem_fast.arclength import arclength_continuation, solutions_at
 from dytem_fast.kernel import dopri5 as K
 from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
-from dytem_fast.shooting import PeriodMap, floquet, reduction
+from dytem_fast.periodmap import PeriodMap, floquet, reduction
 
 UNSTABLE, STABLE = 6000.0, 6600.0
 
@@ -98,7 +98,7 @@ def _scipy_multipliers(ref, red, u, eta=1e-3):
 
 def _kernel_central(pm, u, eta=1e-4):
     """Eigenvalues of the reduced monodromy by central differences of the kernel's map."""
-    n = pm.red.n
+    n = pm.space.n
     jac = np.empty((n, n))
     for k in range(n):
         e = np.zeros(n)

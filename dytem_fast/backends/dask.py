@@ -1,5 +1,5 @@
 """The Dask backend of :func:`dytem_fast.store.run_sweep`: chunks of grid points as tasks
-(:class:`~dytem_fast.backends.base.Backend`; ``dytem_fast.distributed`` is its old name).
+(:class:`~dytem_fast.backends.base.Backend`).
 
 What travels: each task gets only the system variants its chunk uses
 (:meth:`Grid.chunk`: their kernel inputs and ISO views, renumbered; per point its
