@@ -409,7 +409,7 @@ def arclength_continuation(system, rpm_start: float, *, rpm_min: float, rpm_max:
 
     from .errors import ValidationError
     from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
-    from .kernel.pack import Settings
+    from .options import Settings
     from .periodmap import reduction
     from .shooting import solve, table_period_cycles
     from .simulation import point_metrics

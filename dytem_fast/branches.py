@@ -13,8 +13,7 @@ import threading
 import numpy as np
 
 from .kernel import dopri5 as K
-from .kernel.pack import Settings
-from .options import ShootingOptions
+from .options import Settings, ShootingOptions
 from .periodmap import reduction
 from .shooting import Outcome, solve, table_period_cycles
 

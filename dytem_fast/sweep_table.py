@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 
 from .kernel import dopri5 as K
-from .kernel.pack import (METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES, Settings, dyte_nan,
-                          metrics_from_reductions, order_amplitudes)
+from .kernel.pack import dyte_nan, metrics_from_reductions, order_amplitudes
+from .options import Settings
+from .schema import METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES
 from .system import OVERRIDES
 
 

@@ -26,9 +26,10 @@ import pandas as pd
 from .errors import ValidationError
 from .modes import natural_frequencies
 from .kernel import dopri5 as K
-from .kernel.pack import (MODELS, METHODS, Settings, check_quasi_static, check_rpm,
-                          initial_state, metrics_from_reductions, order_amplitudes, params_vector,
-                          static_maxima, table_arrays)
+from .kernel.pack import (check_quasi_static, check_rpm, initial_state, metrics_from_reductions,
+                          order_amplitudes, params_vector, static_maxima, table_arrays)
+from .options import Settings
+from .schema import METHODS, MODELS
 from .system import OVERRIDES, GearSystem, field_unit
 from .sweep_table import (GRID_UNITS, ISO_UNITS, LIST_COLUMNS, RESPONSE_UNITS,  # noqa: F401
                           assemble, column_units, iso_columns, response_columns, results_frame)

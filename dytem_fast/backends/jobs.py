@@ -183,7 +183,7 @@ def job_of(spec):
                                 shooting=cont["shooting"], **settings)
         return run.grid, ContinuationJob.of(run, cont)
     from ..sweeper import build_grid
-    from ..kernel.pack import Settings
+    from ..options import Settings
 
     grid = build_grid(spec.systems, spec.rpm, vary=spec.vary, settings=Settings(**spec.settings),
                       method=spec.methods, model=spec.models)

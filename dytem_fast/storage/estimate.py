@@ -85,7 +85,7 @@ def _duration(s: float) -> str:
 
 # ------------------------------------------------------------------ grid helpers
 def settings_of(spec):
-    from ..kernel.pack import Settings
+    from ..options import Settings
 
     return Settings(**spec.settings)
 
