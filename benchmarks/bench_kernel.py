@@ -388,23 +388,23 @@ def main(quick: bool = False) -> C.Report:
               "(errors against the same run at rtol 1e-10, atol 1e-15)", switch_rows)
     if not quick:
         cases = [("A", 8000), ("C", 8000), ("C", 16000)]
-        wi = what_if(cases, "error_model=python")
-        rep.table("What error_model='numpy' buys (measured): the kernel compiled with Numba's "
-                  "default error_model='python' instead (100 settle + 20 record cycles)", wi)
-        rep.data["what_if_error_model_python"] = wi
-        wn = what_if(cases, "NRT everywhere")
-        rep.table("What compiling the non-allocating kernel functions without Numba's "
-                  "reference-counted runtime buys (measured): the kernel with NRT in every "
-                  "function instead (100 settle + 20 record cycles)", wn)
-        rep.data["what_if_nrt_everywhere"] = wn
-        wp = what_if(cases, "parameters from the array")
-        rep.table("What the parameter tuple and the DYTEM/STE specialisation buy (measured): the "
-                  "kernel reading every parameter from the array instead (issue 14)", wp)
-        rep.data["what_if_parameters_from_the_array"] = wp
-        wf = what_if(cases, "free-flight enclosure off")
-        rep.table("Profile: the share of the free-flight enclosure (measured): the kernel "
-                  "without it (every free-flight step unprobed; results may differ)", wf)
-        rep.data["what_if_free_flight_enclosure_off"] = wf
+        for variant, title in (
+                ("error_model=python",
+                 "What error_model='numpy' buys (measured): the kernel compiled with Numba's "
+                 "default error_model='python' instead (100 settle + 20 record cycles)"),
+                ("NRT everywhere",
+                 "What compiling the non-allocating kernel functions without Numba's "
+                 "reference-counted runtime buys (measured): the kernel with NRT in every "
+                 "function instead (100 settle + 20 record cycles)"),
+                ("parameters from the array",
+                 "What the parameter tuple and the DYTEM/STE specialisation buy (measured): the "
+                 "kernel reading every parameter from the array instead (issue 14)"),
+                ("free-flight enclosure off",
+                 "Profile: the share of the free-flight enclosure (measured): the kernel "
+                 "without it (every free-flight step unprobed; results may differ)")):
+            rows = what_if(cases, variant)
+            rep.table(title, rows)
+            rep.data["what_if_" + variant.lower().replace("=", "_").replace(" ", "_").replace("-", "_")] = rows
     rhs_ns = ns["kernel rhs (switch evaluated)"]
     rep.target("kernel rhs alone (jitted loop)", rhs_ns, RHS_TARGET_NS, higher=False, unit=" ns")
     worst = max(s["ns_per_eval"])
