@@ -143,7 +143,7 @@ def mesh_stiffness(pair, static_load: float, *, C_M: float = DEFAULT_C_M, C_R: f
     for key, val in (("C_M", C_M), ("application_factor", application_factor)):
         if not (math.isfinite(val) and val > 0):
             raise ValidationError(f"iso.{key}", val, "must be a finite number > 0")
-    m, b, alpha = pair.module, pair.face_width, pair.pressure_angle
+    b, alpha = pair.face_width, pair.pressure_angle
     zn1, zn2 = virtual_teeth(pair.z1, 0.0, alpha), virtual_teeth(pair.z2, 0.0, alpha)
     c_th = theoretical_single_stiffness(zn1, zn2, pair.profile_shift1, pair.profile_shift2)
     c_b = basic_rack_factor(pair.dedendum_coefficient, alpha)  # both gears share the rack
