@@ -110,7 +110,8 @@ def sweep(systems, rpm, *, vary=None, method="ste", model="dytem", start="steady
       ``max_period``: the longest period-k named.
     march: "up", "down" or "both": time-marched run-up / run-down, each speed started from
       the end state of the one before (:func:`dytem_fast.runup.march_sweep`; a ``branch``
-      column says which).
+      column says which); rows: every up chain (variant by variant), then every down
+      chain, the order ``dytem sweep`` writes them in (:mod:`dytem_fast.runup`).
 
     Columns: ``system``, ``model``, ``method``, each varied parameter (SI), ``rpm``,
     ``mesh_frequency`` (Hz), every metric of ``simulate`` (same names), the ISO 6336-1

@@ -167,50 +167,17 @@ def _continuation_report(spec, path: Path, wall: float) -> None:
                    f"{'' if j['to_converged'] else ', no periodic orbit'})")
 
 
-def _march_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_points, layout):
-    """`dytem sweep` of a file with ``march`` in [settings]: a time-marched run-up /
-    run-down, each speed from the last one's end state (dytem_fast.runup); one Parquet
-    file with a ``branch`` column."""
-    from .config import MAX_POINTS_WITHOUT_CONFIRMATION
-    from .errors import ValidationError
-    from .results import to_table, write_atomic
-    from .store import REFERENCE_CYCLES, _systems_provenance, work_units
-    from .api import sweep as run
+def _march_report(path: Path) -> None:
+    """The response types of a run-up / run-down (``march``), per system and branch."""
+    from .results import read_results
 
-    for name, value, given in (("--scheduler", scheduler, scheduler is not None),
-                               ("--resume", resume, resume),
-                               ("--chunk-points", chunk_points, chunk_points is not None),
-                               ("--layout", layout, layout not in ("auto", "file"))):
-        if given:
-            raise ValidationError(name, value, "not supported for a run-up / run-down (march): "
-                                  "its chains run on this machine's threads and write one file")
-    if out.suffix != ".parquet":
-        raise ValidationError("output", str(out), "results are written as a .parquet file")
-    if out.is_dir():
-        raise ValidationError("output", str(out), "is a folder; a run-up / run-down writes one file")
-    chains = 2 if spec.march == "both" else 1
-    if chains * max(spec.n_points, work_units(spec)) > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
-        typer.echo(printable(f"error: {spec.path}: {chains * spec.n_points} points, "
-                             f"{chains * work_units(spec):.3g} points' work of {REFERENCE_CYCLES} mesh "
-                             f"cycles (limit without --yes: {MAX_POINTS_WITHOUT_CONFIRMATION}); rerun "
-                             "with --yes to start"), err=True)
-        raise typer.Exit(2)
-    bar, update = _progress_bar()
-    t0 = time.perf_counter()
-    with bar or contextlib.nullcontext():
-        df = run(spec.systems, spec.rpm, vary=spec.vary, method=spec.methods, model=spec.models,
-                 march=spec.march, threads=threads, progress=update, **spec.settings)
-    wall = time.perf_counter() - t0
-    meta = {"march": spec.march, "systems": _systems_provenance(spec), "sweep_path": str(spec.path)}
-    write_atomic(to_table(df, spec.text, dict(spec.settings, march=spec.march), extra=meta), out)
-    failed = int((df["status"].astype(str) != "ok").sum())
-    typer.echo(f"{printable(spec.title)}: {len(df)} rows (march {spec.march}) in {wall:.1f} s, "
-               f"{failed} failed -> {printable(out)}")
-    if "response" in df.columns:
-        for (system, branch), part in df.groupby(["system", "branch"], observed=True, sort=False):
-            counts = part["response"].value_counts()
-            kinds = ", ".join(f"{k} {n}" for k, n in counts.items() if n)
-            typer.echo(printable(f"  {system} {branch}: {kinds}"))
+    df = read_results(path)
+    if "response" not in df.columns:
+        return
+    for (system, branch), part in df.groupby(["system", "branch"], observed=True, sort=False):
+        counts = part["response"].value_counts()
+        kinds = ", ".join(f"{k} {n}" for k, n in counts.items() if n)
+        typer.echo(printable(f"  {system} {branch}: {kinds}"))
 
 
 @app.command()
@@ -242,9 +209,6 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
         check_inside(out, spec.path)
     check_output(out, force=force)
     security = _tls_security(scheduler, tls_ca_file, tls_cert, tls_key)
-    if spec.march is not None:  # issue 12: a time-marched run-up / run-down (see _march_sweep)
-        return _march_sweep(spec, out, threads=threads, yes=yes, scheduler=scheduler,
-                            resume=resume, chunk_points=chunk_points, layout=layout)
 
     def confirm(est) -> bool:
         if yes:
@@ -280,11 +244,14 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
     if spec.continuation is not None:  # issue 7: start = "shooting": rows per branch
         return _continuation_report(spec, s.path, s.wall_s)
     rate = f" ({s.points / s.wall_s:.1f} points/s)" if s.computed == s.chunks and s.wall_s > 0 else ""
-    typer.echo(f"{printable(spec.title)}: {s.points} points in {s.wall_s:.1f} s{rate}, "
+    march = "" if spec.march is None else f" (march {spec.march}: chains x speeds)"
+    typer.echo(f"{printable(spec.title)}: {s.points} points{march} in {s.wall_s:.1f} s{rate}, "
                f"{s.failed} failed, {s.unsettled} not settled -> {printable(s.path)}")
     for row in s.failures:
         typer.echo(printable(f"  failed: {row['system']} at {row['rpm']:g} rpm: {row['status']}: "
                              f"{row['message']}"), err=True)
+    if spec.march is not None:  # issue 12: the response types along each chain
+        _march_report(s.path)
 
 
 def _tls_security(scheduler, ca_file, cert, key):

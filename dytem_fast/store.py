@@ -33,7 +33,8 @@ On-disk layout, for an output path ``results/x.parquet``:
   ``dytem sweep`` always wrote) or the staging folder itself renamed to
   ``results/x.parquet/`` (``layout="dataset"``; the default above), a Parquet dataset
   that pandas, pyarrow, polars and DuckDB read as one table. Either way the rows carry a
-  ``point`` column (int64, the grid row number) and are in grid order;
+  ``point`` column (int64, the grid row number; of a run-up / run-down, the row of the
+  run: chains x speeds, :mod:`dytem_fast.runup`) and are in grid order;
   :func:`dytem_fast.results.read_results` reads both.
 
 The *content hash* covers the sweep file text, the package version, the run settings
@@ -44,6 +45,7 @@ changed sweep. A resume of a changed sweep is refused.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -130,28 +132,55 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
         spec = load_sweep(spec)
     out = _output_path(spec, output, allow_outside, force)
     _check_options(spec, layout, chunk_points, threads)
-    n = spec.n_points
+    n = run_points(spec)
+    work = work_units(spec) * (n // spec.n_points)  # a run-up and run-down: twice the grid's
     limit = MAX_POINTS_WITHOUT_CONFIRMATION if limit is None else int(limit)
     from .backends import connect
 
     backend = connect(scheduler, security=security, notify=notify)
     try:
         est = None
-        if n > limit or work_units(spec) > limit:  # many points, or few of much work each
+        if n > limit or work > limit:  # many points, or few of much work each
             cores = threads or backend.cores() if scheduler is None else backend.cores()
-            est = estimate(spec, cores=cores, todo=n - _points_done(out, n) if resume else None)
+            est = _estimate(spec, n, cores, n - _points_done(out, n) if resume else None)
             if confirm is None or not confirm(est):
                 raise ConfirmationRequired(
                     "grid", n, f"{est}; above the limit of {limit} points (of {REFERENCE_CYCLES} "
                                "mesh cycles each) without confirmation (pass --yes to start)")
         grid, job = job_of(spec)
-        chunk_points = _chunk_points(spec, job, backend, scheduler, threads, est, chunk_points)
+        chunk_points = _chunk_points(n, job, backend, scheduler, threads, est, chunk_points, work)
         summary = _execute(spec, grid, job, out, backend, threads, resume, progress, chunk_points,
                            layout, force, notify)
     finally:
         backend.close()
     summary.wall_s = time.perf_counter() - t_start
     return summary
+
+
+def run_points(spec) -> int:
+    """The points a sweep runs, what the confirmation limit counts and the store chunks:
+    the grid's, or for a run-up / run-down its chains x speeds (a "both" sweep runs
+    every speed twice)."""
+    if spec.march is None:
+        return spec.n_points
+    from .options import check_march
+
+    return spec.n_points * len(check_march(spec.march, spec.rpm))
+
+
+def _estimate(spec, n: int, cores: int, todo: int | None) -> Estimate:
+    """The timed estimate of the sweep's ``n`` points (:func:`estimate` times the grid's
+    points; a run-up / run-down runs each of them once per direction, on at most one
+    core per chain)."""
+    if spec.settings.get("poincare"):  # timed without Poincare samples (they cost little):
+        # the timed sample records 4 cycles, too few to hold them (a ValidationError)
+        spec = dataclasses.replace(spec, settings={**spec.settings, "poincare": 0})
+    if n == spec.n_points:
+        return estimate(spec, cores=cores, todo=todo)
+    chains = n // spec.rpm.size
+    est = estimate(spec, cores=min(cores, chains), todo=todo)
+    left = n if todo is None else todo
+    return dataclasses.replace(est, points=n, seconds=est.per_point_s * left / est.cores)
 
 
 def _output_path(spec, output, allow_outside: bool, force: bool) -> Path:
@@ -182,29 +211,34 @@ def _check_options(spec, layout: str, chunk_points, threads) -> None:
     check_grid_size(spec.n_points)  # the rule of load_sweep (a spec may also be built in code)
 
 
-def _chunk_points(spec, job, backend, scheduler, threads, est, chunk_points) -> int | None:
-    """Grid points per chunk: as given, else on a cluster from its size and the task time
-    (None: the local default). A continuation's chunk is a whole number of lines (the
+def _chunk_points(n: int, job, backend, scheduler, threads, est, chunk_points,
+                  work: float) -> int | None:
+    """Points per chunk of a run of ``n`` points (``work``: their work units): as given,
+    else on a cluster from its size and the task time (None: the local default). A
+    continuation's chunk is a whole number of lines, a run-up / run-down's of chains (the
     given size rounded up; on a cluster, one line a task: each line is sequential along
     speed)."""
-    n = spec.n_points
     line = getattr(job, "line_points", None)
     if line is not None:
         if chunk_points is None:
-            lines = 1 if scheduler is not None else _lines_per_chunk(job)
+            lines = 1 if scheduler is not None else _lines_per_chunk(job, threads or backend.cores())
             return min(n, line * lines)
         return min(n, line * math.ceil(int(chunk_points) / line))
     if scheduler is None or chunk_points is not None:
         return chunk_points
-    point_s = est.per_point_s if est is not None else REFERENCE_POINT_S * work_units(spec) / max(1, n)
+    point_s = est.per_point_s if est is not None else REFERENCE_POINT_S * work / max(1, n)
     slots = backend.slots()
     per_task = max(1, backend.cores() // slots) if threads is None else int(threads)
     return cluster_chunk_points(n, slots, point_s, threads_per_task=per_task)
 
 
-def _lines_per_chunk(job) -> int:
-    """Lines of a continuation chunk on local threads: enough branch tasks to keep the
-    cores busy (continuation.SEGMENT_TASKS), a function of the grid only."""
+def _lines_per_chunk(job, threads: int) -> int:
+    """Lines of a chunk on local threads. A continuation: enough branch tasks to keep the
+    cores busy (continuation.SEGMENT_TASKS), a function of the grid only. A run-up /
+    run-down: a chain per thread (a chain runs on one; the rows do not depend on the
+    chunking, and a resume keeps the chunking it started with)."""
+    if hasattr(job, "chains"):  # a run-up / run-down (MarchJob): its chains are its lines
+        return max(1, int(threads))
     from .continuation import SEGMENT_TASKS
 
     per_line = len(job.run.directions) * job.run.segments

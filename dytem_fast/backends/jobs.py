@@ -1,7 +1,8 @@
 """What one chunk of a sweep computes, the same on a local thread and on a Dask worker:
 the chunk's rows of the results table and the Parquet bytes of its part.
 
-Two kinds of sweep, one chunk protocol (:class:`GridJob`, :class:`ContinuationJob`):
+Three kinds of sweep, one chunk protocol (:class:`GridJob`, :class:`ContinuationJob`,
+:class:`MarchJob`):
 
 * ``GridJob``: a time-marching grid, one row per grid point
   (:func:`dytem_fast.sweeper.run_grid`, :func:`dytem_fast.sweeper.results_frame`);
@@ -13,6 +14,12 @@ Two kinds of sweep, one chunk protocol (:class:`GridJob`, :class:`ContinuationJo
   are those the whole sweep gives for its lines, bit for bit, whatever the chunking.
   The jump speeds and branch ends of a chunk's lines travel in its part's metadata and
   are joined, in grid order, into the merged file's metadata.
+
+* ``MarchJob``: a time-marched run-up / run-down (:mod:`dytem_fast.runup`); its grid
+  has a point per row of the run (a "both" sweep visits every speed twice), so it is
+  stored as a grid; a chunk is a run of whole *chains* (one system variant, every
+  speed, one direction), each chain run on its own from its first speed, so a chunk's
+  rows are those of the whole sweep, bit for bit, whatever the chunking.
 
 Each part has a leading ``point`` column (int64, the grid row of the row).
 """
@@ -185,6 +192,14 @@ def job_of(spec):
     from ..sweeper import build_grid
     from ..options import Settings
 
+    if spec.march is not None:  # issue 12: a run-up / run-down, in whole chains
+        from ..runup import plan_march
+
+        grid, chains = plan_march(spec.systems, spec.rpm, spec.march, vary=spec.vary,
+                                  settings=Settings(**spec.settings), method=spec.methods,
+                                  model=spec.models)
+        return grid, MarchJob(chains, spec.march)
+
     grid = build_grid(spec.systems, spec.rpm, vary=spec.vary, settings=Settings(**spec.settings),
                       method=spec.methods, model=spec.models)
     return grid, GridJob()
@@ -199,3 +214,56 @@ def points_match(points: np.ndarray, rows: np.ndarray, kind: str) -> bool:
         return bool(np.array_equal(points, rows))
     return bool(points.size >= rows.size and np.all(np.diff(points) >= 0)
                 and np.array_equal(np.unique(points), rows))
+
+
+@dataclass(frozen=True)
+class MarchJob:
+    """A time-marched run-up / run-down: ``chains`` (:class:`dytem_fast.runup.Chains`)
+    says how the grid's points (a point per row, in the run's order) form chains;
+    ``march`` is the sweep file's setting, written to the file's metadata. Its parts are
+    those of a grid (a row per point: ``kind`` "grid"), its chunks whole chains."""
+
+    chains: object
+    march: str
+    kind: str = "grid"
+
+    @property
+    def line_points(self) -> int:
+        """Points of a chain: a chunk holds a whole number of chains."""
+        return int(self.chains.n_rpm)
+
+    def chunk_grid(self, grid, rows: np.ndarray):
+        return grid.subset(rows)
+
+    def compute(self, sub, rows: np.ndarray, *, threads: int, categories: dict,
+                stop: threading.Event | None = None, stop_flag: np.ndarray | None = None,
+                on_points: Callable[[int], None] | None = None):
+        from ..runup import run_chains
+
+        if rows.size % self.line_points or rows.size and rows[0] % self.line_points:
+            raise RuntimeError(f"chunk of points {rows[0]}-{rows[-1]} is not whole chains of "
+                               f"{self.line_points}")
+        red, status = run_chains(sub, self.line_points, threads=threads,
+                                 progress=_ticks(on_points), stop=stop, stop_flag=stop_flag)
+        if stop is not None and (stop.is_set() or (status < 0).any()):
+            return None
+        return self._frame(sub, rows, red, status, categories), {}
+
+    def _frame(self, sub, rows, red, status, categories: dict):
+        from ..runup import march_frame
+
+        df = march_frame(sub, red, status, self.chains.branch(rows))
+        if len(df) != rows.size:
+            raise RuntimeError(f"chunk of {rows.size} points returned {len(df)} rows")
+        return _with_point(df, rows, categories)
+
+    def empty_frame(self, grid, categories: dict):
+        none = np.zeros(0, dtype=np.int64)
+        return self._frame(grid.subset(none), none, np.zeros((0, grid.settings.reduction_size)),
+                           none, categories)
+
+    def run_meta(self, settings: dict, given: dict) -> tuple[dict, dict]:
+        return {**settings, "march": self.march}, {"march": self.march}
+
+    def joined_meta(self, part_metas: list[dict]) -> dict:
+        return {}
