@@ -194,6 +194,17 @@ def test_the_confirmation_limit_counts_chains_times_speeds(tmp_path):
     assert store.run_points(load_sweep(path)) == N_ROWS == 2 * load_sweep(path).n_points
 
 
+def test_the_estimate_of_a_poincare_sweep_is_timed(tmp_path):
+    """The timed estimate of a sweep with Poincare samples (a grid here, no march) runs:
+    its sample records 4 cycles, fewer than the samples, so it is timed without them."""
+    path, _ = write(tmp_path)
+    path.write_text(path.read_text().replace('march = "both"\n', ""))
+    seen = []
+    with pytest.raises(ConfirmationRequired):
+        run_sweep(path, threads=1, limit=1, confirm=lambda est: seen.append(est) or False)
+    assert seen[0].points == N_ROWS // 2 and seen[0].seconds > 0
+
+
 def test_a_chunk_is_whole_chains(tmp_path):
     path, _ = write(tmp_path)
     grid, job = job_of(load_sweep(path))
