@@ -7,6 +7,7 @@ point, which dispatches on ``start``, is :func:`dytem_fast.api.simulate`.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +22,10 @@ from .options import Settings
 from .schema import HISTORY_INDEX as _HIST_INDEX, HISTORY_UNITS, METRIC_UNITS, OK
 from .schema import STATUS_MESSAGES, STATUS_NAMES
 from .system import GearSystem
+
+from .kernel import layout as _L  # the reduction offsets (imports no numba)
+from .kernel.pack import order_columns
+from .options import SETTLED_TOLERANCE
 
 
 @dataclass
@@ -100,7 +105,20 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
 
 
 def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, status: int) -> dict:
-    """The metrics of one run (scalars) from its reductions (``simulate``, shooting)."""
+    """The metrics of one run (scalars) from its reductions (``simulate``, shooting).
+
+    A run that ended OK with output points takes :func:`_ok_point_metrics`, the one-row
+    reading of the vectorised reductions without numpy's per-call overhead on 1-element
+    arrays (they cost 0.4 ms a point: more than the kernel on the compliant-bearing
+    systems; bit-identical, tests/test_point_metrics.py); any other the vectorised path."""
+    if status == OK and red[_L.R_N] > 0:
+        return _ok_point_metrics(system, settings, red)
+    return _vector_point_metrics(system, settings, red, status)
+
+
+def _vector_point_metrics(system: GearSystem, settings: Settings, red: np.ndarray,
+                          status: int) -> dict:
+    """:func:`point_metrics` by the sweep's vectorised reductions on one row."""
     static = np.array([static_maxima(system.mesh, settings.points_per_cycle)])
     m = metrics_from_reductions(red[None, :], np.array([status]),
                                 np.array([system.static_load]), static)
@@ -108,6 +126,89 @@ def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, statu
     m.update(order_amplitudes(red[None, :], settings, np.array([system.mesh.period]),
                                   np.array([status])))
     return {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in m.items()}
+
+
+def _np_max(a: float, b: float) -> float:
+    """np.maximum of two floats: NaN propagates, and a tie returns ``b`` (its zero sign:
+    np.maximum(-0.0, 0.0) is 0.0, np.maximum(0.0, -0.0) is -0.0)."""
+    return a if (a > b or a != a) else b
+
+
+def _ok_point_metrics(system: GearSystem, settings: Settings, red: np.ndarray) -> dict:
+    """:func:`_vector_point_metrics` of a run with status OK and output points, in
+    Python floats: the same IEEE operations in the same order, key for key (the
+    formulas are those of :func:`dytem_fast.kernel.pack.metrics_from_reductions` and
+    :func:`~dytem_fast.kernel.pack.order_amplitudes`)."""
+    r = red.tolist()
+    w0 = float(system.static_load)
+    s_pair, s_1, s_2 = static_maxima(system.mesh, settings.points_per_cycle)
+    n = r[_L.R_N]
+    mean_x = r[_L.R_SUM_X] / n
+    var = _np_max(r[_L.R_SUM_X2] / n - mean_x * mean_x, 0.0)  # numpy squares by x * x
+    change = _np_max(abs(r[_L.R_MAX_W] - r[_L.R_PRE_MAX_W]),
+                     abs(r[_L.R_MIN_W] - r[_L.R_PRE_MIN_W])) / w0
+    dyte = settings.model == "dyte"
+    pre = r[_L.R_PRE_N] > 0
+    m = {
+        "df_pinion": r[_L.R_MAX_S1] / (w0 * s_1),
+        "df_gear": r[_L.R_MAX_S2] / (w0 * s_2),
+        "df_force": r[_L.R_MAX_PAIR] / (w0 * s_pair),
+        "max_mesh_force": r[_L.R_MAX_W],
+        "min_mesh_force": r[_L.R_MIN_W],
+        "mean_mesh_force": r[_L.R_SUM_W] / n,
+        "dte_pp": r[_L.R_MAX_X] - r[_L.R_MIN_X],
+        "dte_rms": math.sqrt(var),
+        "max_bearing_force_pinion": r[_L.R_MAX_FB1],
+        "max_bearing_force_gear": r[_L.R_MAX_FB2],
+        "max_shaft_torque_pinion": math.nan if dyte else r[_L.R_MAX_T1],
+        "max_shaft_torque_gear": math.nan if dyte else r[_L.R_MAX_T2],
+        "separation_fraction": r[_L.R_N_SEP] / n,
+        "backside_fraction": r[_L.R_N_BACK] / n,
+        "regime_switches": int(r[_L.R_SWITCHES]),
+        "settled": bool(pre and change <= SETTLED_TOLERANCE),
+        "settle_change": change if pre else math.nan,
+        "steps": int(r[_L.R_STEPS]),
+        "rejected_steps": int(r[_L.R_REJECTED]),
+        "rhs_evals": int(r[_L.R_NFEV]),
+        "max_error_estimate": r[_L.R_MAX_ERR],
+        "located_switches": int(r[_L.R_EVENTS]),
+    }
+    if settings.orders == 0 or red.size < settings.reduction_size:
+        return m  # no order sums
+    names, ia, ib, half, below = _order_layout(settings.orders, settings.points_per_cycle)
+    window = round(n / settings.points_per_cycle)
+    keep_whole = _whole_periods(window, system.mesh.period, half=False)
+    keep_half = _whole_periods(window, system.mesh.period, half=True)
+    amp = 2.0 / n * np.hypot(red[ia], red[ib])
+    keep = below & np.where(half, keep_half, keep_whole)
+    m.update(zip(names, np.where(keep, amp, np.nan).tolist()))
+    return m
+
+
+@functools.lru_cache(maxsize=32)
+def _order_layout(orders: int, ppc: int):
+    """(names, index of the real sums, of the imaginary sums, half order, order below the
+    Nyquist order ppc / 2) of the order-amplitude columns, in their order
+    (:func:`dytem_fast.kernel.pack.order_columns`)."""
+    names, ia, half, below = [], [], [], []
+    for col, _, order in order_columns(orders):
+        h = int(round(2 * order))
+        names.append(col)
+        ia.append(_L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2))
+        half.append(h % 2 == 1)
+        below.append(order < ppc / 2)
+    ia = np.array(ia)
+    return tuple(names), ia, ia + 1, np.array(half), np.array(below)
+
+
+def _whole_periods(window_cycles: int, period: float, half: bool) -> bool:
+    """:func:`dytem_fast.kernel.pack.whole_periods` of one row."""
+    period = float(period)
+    whole = abs(period - round(period)) < 1e-9
+    p = int(round(period)) if whole else 1
+    if half and p % 2 == 1:
+        p = 2 * p
+    return whole and window_cycles % p == 0
 
 
 def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
