@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -90,18 +91,35 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
     n_rec = settings.record_cycles * settings.points_per_cycle
     hist = np.zeros((n_rec if history else 0, kernel.N_HIST))
     red = np.zeros(settings.reduction_size)
-    status = interruptible(lambda stop: kernel.run_point(
-        p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
-        settings.settle_cycles, settings.record_cycles,
-        settings.points_per_cycle, int(settings.solver == "fixed"),
-        settings.substeps, settings.rtol, settings.atol,
-        settings.max_step / p[kernel.P_FMESH], settings.step_budget,
-        int(settings.locate_switches), int(settings.breakpoints), red, hist, stop))
+    def call(stop):
+        return kernel.run_point(
+            p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
+            settings.settle_cycles, settings.record_cycles,
+            settings.points_per_cycle, int(settings.solver == "fixed"),
+            settings.substeps, settings.rtol, settings.atol,
+            settings.max_step / p[kernel.P_FMESH], settings.step_budget,
+            int(settings.locate_switches), int(settings.breakpoints), red, hist, stop)
+
+    status = call(np.zeros(1, np.int64)) if _short(settings) else interruptible(call)
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
     rows = int(min(n_rec, red[kernel.R_N])) if status == OK else int(red[kernel.R_N])
     return Response(system, rpm, settings, metrics, hist[:rows] if history else None)
+
+
+#: attempted-step budgets up to this run in the calling thread, not through
+#: :func:`~dytem_fast.interrupt.interruptible`: its hand-over to the kernel's worker
+#: thread and back costs about 30 us, a tenth of a short point of system C, and a run
+#: this short (at most about 0.1 s to its budget at 0.3-0.5 us an attempted step) holds
+#: off Ctrl-C no longer than that
+DIRECT_STEPS = 200_000
+
+
+def _short(settings: Settings) -> bool:
+    """The run is short enough to call in this thread (:data:`DIRECT_STEPS`); outside the
+    main thread a call is direct anyway (with the pools' stop flag: interruptible)."""
+    return settings.step_budget <= DIRECT_STEPS and threading.current_thread() is threading.main_thread()
 
 
 def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, status: int) -> dict:

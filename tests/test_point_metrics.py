@@ -138,3 +138,22 @@ def test_failed_and_empty_runs_take_the_vector_path():
     with np.errstate(all="ignore"):
         same(point_metrics(system, settings, empty, OK),
              _vector_point_metrics(system, settings, empty, OK))
+
+
+def test_short_runs_skip_the_worker_thread_with_the_same_results(monkeypatch):
+    """simulate() calls a run of at most DIRECT_STEPS attempted steps in this thread (the
+    hand-over to interrupt's worker costs ~30 us a point); a longer one goes through
+    interruptible (Ctrl-C); both give the same metrics and history to the bit."""
+    import dytem_fast.simulation as sim
+
+    system = ozguven1991("C")
+    calls = []
+    real = sim.interruptible
+    monkeypatch.setattr(sim, "interruptible", lambda call: calls.append(1) or real(call))
+    short = simulate(system, 10000, settle_cycles=3, record_cycles=2)
+    assert calls == []
+    budget = sim.DIRECT_STEPS + 1
+    long = simulate(system, 10000, settle_cycles=3, record_cycles=2, max_steps=budget)
+    assert calls == [1]
+    same(short.metrics, long.metrics)
+    assert np.array_equal(short.history_array, long.history_array)
