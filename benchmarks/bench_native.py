@@ -21,6 +21,9 @@ same arrays ``simulate`` would pass; no Python set-up, no history).
 3. (full mode) The main job's grid (systems A-E, 4000-16000 rpm by 100, 100 settle + 20
    record cycles; the DYTE case is left out: the C code has only the 12-state model):
    CPU seconds of the kernel on one thread against the C build on one core. Target <= 1.
+4. (full mode) A profile of the whole points slower than native: their free-flight share
+   and the kernel's time without the free-flight enclosure (a what-if build), which is
+   what those points pay over the C code (it evaluates the switch at every stage instead).
 
 Correctness of the baseline: its max mesh force against the kernel's run with the same
 treatment (no breakpoints, no switch location), relative to W0; a disagreement above
@@ -129,10 +132,11 @@ class KernelPoint:
         self.red = np.zeros(K.N_RED)
         self.hist = np.zeros((0, K.N_HIST))
 
-    def run(self) -> dict:
+    def run(self, entry=None) -> dict:
+        """The run by ``dopri5.run_point``, or by ``entry`` (a what-if build's)."""
         st = self.st
         km, xs, period, interp, bps, share, s1, s2, eps = self.tab
-        status = K.run_point(self.p, km, xs, period, interp, bps, share, s1, s2, eps, self.y0,
+        status = (entry or K.run_point)(self.p, km, xs, period, interp, bps, share, s1, s2, eps, self.y0,
                              st.settle_cycles, st.record_cycles, st.points_per_cycle, 0,
                              st.substeps, st.rtol, st.atol, st.max_step / self.p[K.P_FMESH],
                              st.step_budget, int(st.locate_switches), int(st.breakpoints),
@@ -214,6 +218,57 @@ def whole_points(dlls: dict, systems, speeds, settle, record, repeat, min_time) 
     return rows
 
 
+#: the what-if build of the profile: a step that starts and ends in free flight is taken
+#: without the enclosure and without probes (as if the enclosure had proved it); a step
+#: that ends outside is probed as before. Unlike bench_kernel's "free-flight enclosure
+#: off" (no probes at all in free flight), results equal the kernel's wherever the
+#: enclosure proves every such step, so the difference is the enclosure's own cost.
+ENCLOSURE_OFF = ("events.py", r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h, y, ks, p, mesh\):$',
+                 r'\1if reg1 == 2:')
+
+
+def enclosure_profile(dll, rows: list[dict], settle, record, repeat, min_time) -> list[dict]:
+    """What limits the whole points slower than native (``rows`` of :func:`whole_points`
+    with kernel / C > 1): their free-flight share (output points of the recording window
+    in separation), and the kernel timed against a what-if build of it without the
+    free-flight enclosure (:data:`ENCLOSURE_OFF`, a copy of the kernel; the package is
+    untouched), interleaved with the C build. Where the what-if's results equal the
+    kernel's to the bit, the enclosure proved every free-flight step (its probes never
+    ran) and the difference is the enclosure's own cost."""
+    import _kernel_copy
+
+    texts = _kernel_copy.edited_sources([ENCLOSURE_OFF], regex=True)
+    if texts is None:
+        return [{"point": f"n/a: the enclosure's call not found in {ENCLOSURE_OFF[0]}"}]
+    texts["jit.py"] = texts["jit.py"].replace("cache=True", "cache=False")
+    out = []
+    with tempfile.TemporaryDirectory(prefix="dytem-native-whatif-") as tmp:
+        try:
+            alt = _kernel_copy.load(texts, Path(tmp), "native_whatif_kernel")
+            for row in rows:
+                name, rpm = row["point"].split()
+                system = ozguven1991(name)
+                nat = NativePoint(system, float(rpm), settle, record)
+                ker = KernelPoint(system, float(rpm), settle, record)
+                off = KernelPoint(system, float(rpm), settle, record)
+                fns = {"C": lambda: nat.run(dll), "kernel": ker.run,
+                       "off": lambda: off.run(alt.run_point)}
+                best, last = interleaved(fns, repeat, min_time)
+                red = last["kernel"]["red"]
+                out.append({
+                    "point": row["point"], "C ms": 1e3 * best["C"],
+                    "kernel ms": 1e3 * best["kernel"], "kernel / C": best["kernel"] / best["C"],
+                    "free flight %": 100 * red[K.R_N_SEP] / red[K.R_N],
+                    "enclosure off ms": 1e3 * best["off"],
+                    "enclosure share %": 100 * (1 - best["off"] / best["kernel"]),
+                    "enclosure off / C": best["off"] / best["C"],
+                    "bitwise same": bool(np.array_equal(red, last["off"]["red"])),
+                })
+        finally:
+            _kernel_copy.unload(Path(tmp), "native_whatif_kernel")
+    return out
+
+
 def grid_cpu(dll, settle, record) -> dict:
     """CPU seconds of the main job's A-E grid: the kernel on one thread, the C build on
     one core (each point prepared beforehand; only the integrations are timed)."""
@@ -282,6 +337,14 @@ def main(quick: bool = False) -> C.Report:
             grid["C build"] = fastest
             rep.table("Main job grid (A-E, 4000-16000 rpm by 100, 100 + 20 cycles): CPU time on "
                       "one thread", [grid])
+            slow = [r for r in wp if r["kernel / C"] > POINT_TARGET]
+            if slow:
+                prof = enclosure_profile(dlls[fastest], slow, settle, record, repeat, min_time)
+                rep.table("Profile of the points slower than native: their free-flight share and "
+                          "the kernel without the free-flight enclosure (what-if build: steps "
+                          "that start and end in free flight unprobed, the others as now; best "
+                          f"of {repeat}, interleaved with the C build)", prof)
+                rep.data["enclosure_profile"] = prof
     worst_ev = max(r["ns/eval kernel / C"] for r in ev)
     rep.target("kernel ns/eval / native ns/eval (worst point)", worst_ev, NS_EVAL_TARGET,
                higher=False, unit="x", gross=4.0,

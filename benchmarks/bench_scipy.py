@@ -44,6 +44,12 @@ from dytem_fast import simulate
 from dytem_fast.presets import ozguven1991
 
 REF_RTOL, REF_ATOL = 1e-10, 1e-15
+#: every timing of this benchmark, both sides: CPU seconds of the process (the kernel's
+#: worker thread included, where simulate() uses one), so that the time a run waits for a
+#: core on a shared machine counts for neither side; on a quiet machine it is the wall
+#: time. Wall time (before issue 14's last pass) slowed the Python side more than the
+#: kernel under load and inflated every ratio.
+CLOCK = time.process_time
 
 
 # ===================================================================== user-side model
@@ -275,7 +281,7 @@ def integrate(system, rpm: float, *, rhs_kind: str, method: str, settle: int, re
     solver = SOLVERS[method]
     hmax = max_step_cycles / fm
     ok = True
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     for s in range(bounds.size - 1):
         ta, tb = bounds[s] / fm, bounds[s + 1] / fm
         lo, hi = bounds[s] + margin, bounds[s + 1] - margin
@@ -295,7 +301,7 @@ def integrate(system, rpm: float, *, rhs_kind: str, method: str, settle: int, re
         init_evals += 1 if first is not None else 2
         out[js] = sol.y[:, :js.size].T
         y = sol.y[:, -1].copy()
-    wall = time.perf_counter() - t0
+    wall = CLOCK() - t0
     steps = _STATS["steps"]
     if method in STAGES:
         attempts = (nfev - init_evals - DENSE_EXTRA[method] * _STATS["dense"]) / STAGES[method]
@@ -354,13 +360,13 @@ def kernel_run(system, rpm, settle, record, rtol, atol, locate=True, repeat=3):
     the kernel call inside it."""
     best_wall = best_table = best_kernel = math.inf
     for _ in range(max(1, repeat)):
-        with C.KernelTimer() as kt:
-            t0 = time.perf_counter()
+        with C.KernelTimer(CLOCK) as kt:
+            t0 = CLOCK()
             r = simulate(system, rpm, settle_cycles=settle, record_cycles=record, rtol=rtol,
                          atol=atol, locate_switches=locate, history=True)
-            wall = time.perf_counter() - t0
+            wall = CLOCK() - t0
             r.history
-            table = time.perf_counter() - t0
+            table = CLOCK() - t0
         best_wall = min(best_wall, wall)
         best_table = min(best_table, table)
         best_kernel = min(best_kernel, kt.seconds)
@@ -424,7 +430,7 @@ def main(quick: bool = False) -> C.Report:
         for label, r in runs.items():
             rows.append({
                 "system": name, "rpm": rpm, "run": label, "ok": bool(r["ok"]),
-                "wall ms": r["wall"] * 1e3, "steps": r["steps"], "rejected": r["rejected"],
+                "ms": r["wall"] * 1e3, "steps": r["steps"], "rejected": r["rejected"],
                 "rhs evals": r["nfev"], "ns / eval": r["wall"] / r["nfev"] * 1e9,
                 "/ kernel": r["wall"] / kt,
                 "err max W / W0": abs(r["max_w"] - ref["max_w"]) / w0,
@@ -466,7 +472,7 @@ def main(quick: bool = False) -> C.Report:
                             "kernel steps": ker_ref["steps"], "scipy DOP853 steps": ref["steps"]})
 
     rep.table(f"Per point: {settle} settle + {record} record mesh cycles, 50 outputs/cycle, "
-              f"rtol {rtol:g}, atol {atol:g}; wall = best of repeats; speed-up = run wall / kernel wall; "
+              f"rtol {rtol:g}, atol {atol:g}; times = process CPU seconds (both sides), best of repeats ('wall' in the data: the same); speed-up = run time / kernel time; "
               f"errors against scipy DOP853 at rtol {REF_RTOL:g}", rows)
     rep.table("Speed-up of the kernel (run_point; and simulate() end to end) and accuracy at equal tolerance "
               "(err = max(|d max W|/W0, |d DF|) against the tight reference)", acc_rows)
