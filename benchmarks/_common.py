@@ -312,7 +312,7 @@ def standalone(main):
 
 # ------------------------------------------------------------------ kernel timing
 class KernelTimer:
-    """Context manager timing every ``dopri5.run_point`` call made by ``simulate`` (the
+    """Context manager timing every ``kernel.driver.run_point`` call made by ``simulate`` (the
     module attribute is wrapped, whatever its signature), so the kernel's own time can be
     separated from simulate()'s Python set-up and DataFrame building. ``clock``: wall
     time by default; ``time.thread_time`` gives the CPU seconds of the thread that runs the
@@ -324,10 +324,10 @@ class KernelTimer:
         self._clock = clock
 
     def __enter__(self):
-        from dytem_fast.kernel import dopri5
+        from dytem_fast.kernel import driver
 
-        self._mod = dopri5
-        self._orig = dopri5.run_point
+        self._mod = driver
+        self._orig = driver.run_point
         orig = self._orig
 
         clock = self._clock
@@ -339,7 +339,7 @@ class KernelTimer:
             self.calls += 1
             return out
 
-        dopri5.run_point = timed
+        driver.run_point = timed
         return self
 
     def __exit__(self, *exc):

@@ -2,9 +2,9 @@
 (bench_kernel) and baselines (bench_poincare): the package itself is untouched.
 
 The kernel is split over several modules (dytem_fast/kernel/: jit, layout, rhs, step,
-output, events, driver, blocks; dopri5 re-exports them), and an edit names the file it applies
-to. Numba's cache does not follow edits across modules, so a copy is either compiled
-without the cache or lives in a folder named by the hash of its edited source.
+output, events, driver, blocks), and an edit names the file it applies to. Numba's cache
+does not follow edits across modules, so a copy is either compiled without the cache or
+lives in a folder named by the hash of its edited source.
 """
 
 from __future__ import annotations
@@ -13,14 +13,15 @@ import hashlib
 import importlib
 import re
 import sys
+import types
 from pathlib import Path
 
-from dytem_fast.kernel import dopri5 as K
+import dytem_fast.kernel
 
-SOURCE = Path(K.__file__).parent
+SOURCE = Path(dytem_fast.kernel.__file__).parent
 #: the kernel's files a copy takes (the packing layer above it is not part of the copy)
-FILES = ("__init__.py", "dopri5.py", "jit.py", "layout.py", "tableau.py", "rhs.py", "step.py",
-         "output.py", "events.py", "driver.py", "blocks.py")
+FILES = ("__init__.py", "jit.py", "layout.py", "tableau.py", "rhs.py", "step.py", "output.py",
+         "events.py", "driver.py", "blocks.py")
 
 
 def edited_sources(edits, regex: bool = False) -> dict[str, str] | None:
@@ -45,17 +46,21 @@ def digest(texts: dict[str, str]) -> str:
 
 def load(texts: dict[str, str], root: Path, name: str):
     """Write ``texts`` as package ``name`` under ``root`` (unless a complete copy is there)
-    and import its ``dopri5`` (the kernel's names, as ``dytem_fast.kernel.dopri5``)."""
+    and import it: its entries ``run_point`` (driver.py) and ``run_block`` (blocks.py),
+    as attributes of a namespace whose ``__name__`` is ``<name>.copy``."""
     pkg = Path(root) / name
-    if not (pkg / "dopri5.py").is_file():
+    if not (pkg / "__init__.py").is_file():
         pkg.mkdir(parents=True, exist_ok=True)
         for fname, text in texts.items():
-            if fname != "dopri5.py":
+            if fname != "__init__.py":
                 (pkg / fname).write_text(text)
-        (pkg / "dopri5.py").write_text(texts["dopri5.py"])  # written last: a complete copy
+        (pkg / "__init__.py").write_text(texts["__init__.py"])  # written last: a complete copy
     if str(root) not in sys.path:
         sys.path.insert(0, str(root))
-    return importlib.import_module(f"{name}.dopri5")
+    driver = importlib.import_module(f"{name}.driver")
+    blocks = importlib.import_module(f"{name}.blocks")
+    return types.SimpleNamespace(__name__=f"{name}.copy", run_point=driver.run_point,
+                                 run_block=blocks.run_block)
 
 
 def unload(root: Path, name: str) -> None:

@@ -27,7 +27,7 @@ cpu = time.process_time
 t0 = cpu()
 import dytem_fast as D
 from dytem_fast import presets
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import blocks, driver, events, output, rhs, step
 out = {"import": cpu() - t0}
 A, C = presets.ozguven1991("A"), presets.ozguven1991("C")
 short = dict(settle_cycles=2, record_cycles=2)
@@ -42,9 +42,10 @@ for name, fn in steps:
     fn()
     out[name] = cpu() - t
 out["total"] = cpu() - t0
-out["signatures"] = {n: len(getattr(K, n).signatures) for n in dir(K)
-                     if hasattr(getattr(K, n), "signatures") and getattr(K, n).signatures}
-out["specialisations"] = len({str(s[0]) for s in K.run_point_as.signatures})
+out["signatures"] = {n: len(f.signatures) for m in (rhs, step, output, events, driver, blocks)
+                     for n, f in vars(m).items()
+                     if getattr(f, "signatures", None) and f.py_func.__module__ == m.__name__}
+out["specialisations"] = len({str(s[0]) for s in driver.run_point_as.signatures})
 print(json.dumps(out))
 """
 

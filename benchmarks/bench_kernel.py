@@ -28,8 +28,9 @@ from numba import njit
 
 import _common as C
 from dytem_fast import simulate
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel import driver, layout as L, output as kout, rhs as krhs, step as kstep
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.presets import ozguven1991
 
 RHS_TARGET_NS = 60.0
@@ -41,7 +42,7 @@ def _loop_rhs(n, t0, dt, y, dy, p, mesh, lock):
     acc = 0.0
     t = t0
     for _ in range(n):
-        K.rhs(t, y, dy, p, mesh, lock)
+        krhs.rhs(t, y, dy, p, mesh, lock)
         acc += dy[3]
         t += dt
     return acc
@@ -52,7 +53,7 @@ def _loop_lookup(n, phi0, dphi, mesh):
     acc = 0.0
     phi = phi0
     for _ in range(n):
-        k, x = K.lookup(phi, mesh)
+        k, x = krhs.lookup(phi, mesh)
         acc += k + x
         phi += dphi
     return acc
@@ -63,7 +64,7 @@ def _loop_mesh_force(n, t0, dt, y, p, mesh):
     acc = 0.0
     t = t0
     for _ in range(n):
-        wd, wb, k, x = K.mesh_force(t, y, p, mesh)
+        wd, wb, k, x = krhs.mesh_force(t, y, p, mesh)
         acc += wd
         t += dt
     return acc
@@ -74,7 +75,7 @@ def _loop_dp_step(n, t0, h, y, Kst, ynew, ytmp, p, mesh, rtol, atol):
     acc = 0.0
     t = t0
     for _ in range(n):
-        acc += K.dp_step(t, y, h, Kst, ynew, ytmp, p, mesh, 0, rtol, atol, 12)
+        acc += kstep.dp_step(t, y, h, Kst, ynew, ytmp, p, mesh, 0, rtol, atol, 12)
         t += 1e-3 * h
     return acc
 
@@ -84,7 +85,7 @@ def _loop_dense(n, h, y, Kst, out):
     acc = 0.0
     th = 0.0
     for _ in range(n):
-        K.dense(th, h, y, Kst, out)
+        kstep.dense(th, h, y, Kst, out)
         acc += out[3]
         th += 0.618
         if th > 1.0:
@@ -95,11 +96,11 @@ def _loop_dense(n, h, y, Kst, out):
 @njit
 def _loop_record(n, spacing, y, p, mesh, share, s1, s2, eps, red, hist):
     ext = np.empty((6, 50))  # pair-share extremes at 50 output phases, once per run
-    K.engagement_extremes(share, s1, s2, eps, 50, ext)
+    kout.engagement_extremes(share, s1, s2, eps, 50, ext)
     reg = 1
     eng = (share, s1, s2, eps, ext)
     for j in range(n):
-        reg = K.record(j, j * spacing, y, p, mesh, eng, (0, 0, 0.0), red, hist, reg)
+        reg = kout.record(j, j * spacing, y, p, mesh, eng, (0, 0, 0.0), red, hist, reg)
     return reg
 
 
@@ -166,20 +167,20 @@ def micro(quick: bool) -> tuple[list[dict], dict]:
     y[3] += 0.5  # small velocity disturbance: a non-trivial state in contact
     y[9] += 1e-3
     km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(sysC.mesh)
-    fm = p[K.P_FMESH]
+    fm = p[L.P_FMESH]
     dt = 0.37 / (fm * 997)  # look-ups walk over the table
     lo, hi = -math.inf, math.inf
     dy = np.empty(12)
     Kst = np.zeros((7, 12))
     mesh = (km, xs, period, interp, lo, hi)
-    K.rhs(0.0, y, Kst[0], p, mesh, 0)
+    krhs.rhs(0.0, y, Kst[0], p, mesh, 0)
     for s in range(1, 7):
         Kst[s] = Kst[0]
     ynew, ytmp = np.empty(12), np.empty(12)
     h = 0.01 / fm
-    red = np.zeros(K.N_RED)
-    K.reset_reductions(red)
-    hist = np.empty((0, K.N_HIST))
+    red = np.zeros(L.N_RED)
+    kout.reset_reductions(red)
+    hist = np.empty((0, L.N_HIST))
     spacing = 1.0 / (50 * fm)
 
     from bench_scipy import PARAM_ORDER, _rhs_numba, constants
@@ -343,23 +344,23 @@ def what_if(cases, label: str) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="dytem-whatif-") as tmp:
         try:
             alt = _kernel_copy.load(texts, Path(tmp), "whatif_kernel")
-            orig = K.run_point
+            orig = driver.run_point
             cpu = time.thread_time
             for name, rpm in cases:
                 system = ozguven1991(name)
-                K.run_point = alt.run_point
+                driver.run_point = alt.run_point
                 try:
                     kernel_time(system, rpm, repeat=1)  # compile
                 finally:
-                    K.run_point = orig
+                    driver.run_point = orig
                 t0 = t1 = math.inf
                 for _ in range(5):
                     s0, m0 = kernel_time(system, rpm, repeat=1, clock=cpu)
-                    K.run_point = alt.run_point
+                    driver.run_point = alt.run_point
                     try:
                         s1, m1 = kernel_time(system, rpm, repeat=1, clock=cpu)
                     finally:
-                        K.run_point = orig
+                        driver.run_point = orig
                     t0, t1 = min(t0, s0), min(t1, s1)
                 same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
                 rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,

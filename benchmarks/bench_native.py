@@ -48,8 +48,9 @@ import numpy as np
 
 import _common as C
 from bench_scipy import PARAM_ORDER, constants, steady_state
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel import driver, layout as L
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.presets import ozguven1991
 
 SOURCE = Path(__file__).resolve().parent / "native" / "dopri5.c"
@@ -126,20 +127,20 @@ class KernelPoint:
         self.tab = table_arrays(system.mesh)
         self.st = st
         self.w0 = system.static_load
-        self.red = np.zeros(K.N_RED)
-        self.hist = np.zeros((0, K.N_HIST))
+        self.red = np.zeros(L.N_RED)
+        self.hist = np.zeros((0, L.N_HIST))
 
     def run(self) -> dict:
         st = self.st
         km, xs, period, interp, bps, share, s1, s2, eps = self.tab
-        status = K.run_point(self.p, km, xs, period, interp, bps, share, s1, s2, eps, self.y0,
+        status = driver.run_point(self.p, km, xs, period, interp, bps, share, s1, s2, eps, self.y0,
                              st.settle_cycles, st.record_cycles, st.points_per_cycle, 0,
-                             st.substeps, st.rtol, st.atol, st.max_step / self.p[K.P_FMESH],
+                             st.substeps, st.rtol, st.atol, st.max_step / self.p[L.P_FMESH],
                              st.step_budget, int(st.locate_switches), int(st.breakpoints),
-                             self.red, self.hist, K.NO_STOP)
+                             self.red, self.hist, L.NO_STOP)
         r = self.red
-        return dict(status=status, nfev=int(r[K.R_NFEV]), steps=int(r[K.R_STEPS]),
-                    rejected=int(r[K.R_REJECTED]), max_w=r[K.R_MAX_W], min_w=r[K.R_MIN_W],
+        return dict(status=status, nfev=int(r[L.R_NFEV]), steps=int(r[L.R_STEPS]),
+                    rejected=int(r[L.R_REJECTED]), max_w=r[L.R_MAX_W], min_w=r[L.R_MIN_W],
                     red=r.copy())
 
 

@@ -1,7 +1,7 @@
 """Issue 11: the cost of the order amplitudes (dte_order_*, force_order_* columns).
 
 The kernel folds every recorded output point into DFT sums at the half orders 0.5 ... N
-(``dopri5.accumulate_orders``: one cos/sin pair per point, the harmonics by rotation).
+(``kernel.output.accumulate_orders``: one cos/sin pair per point, the harmonics by rotation).
 Measured: the CPU time of the same sweep with ``orders = 5`` (the default, 10 half
 orders) and ``orders = 0`` (the accumulator off), run alternately in one process, best
 of the repetitions. Systems A and C, 4000-16000 rpm, 100 + 20 mesh cycles.

@@ -54,27 +54,27 @@ def overhead(quick: bool) -> tuple[list[dict], dict]:
     alt = baseline_kernel()
     if alt is None:
         return [{"case": "n/a: the lines BASELINE_EDITS remove were not found"}], {}
-    now = sweeper.K.run_block
+    now = sweeper.run_block
     try:
-        sweeper.K.run_block = alt.run_block
+        sweeper.run_block = alt.run_block
         dy.sweep(systems, [8000.0], threads=1, settle_cycles=1, record_cycles=2)  # compile
-        sweeper.K.run_block = now
+        sweeper.run_block = now
         for rep_i in range(reps):
             frames = {}
             for label in (list(cpu) if rep_i % 2 == 0 else list(cpu)[::-1]):  # no order bias
-                sweeper.K.run_block = alt.run_block if label == "baseline kernel" else now
+                sweeper.run_block = alt.run_block if label == "baseline kernel" else now
                 pc = record if label.startswith("poincare = ") and label != "poincare = 0" else 0
                 t0 = time.process_time()
                 frames[label] = dy.sweep(systems, rpm, poincare=pc, **kw)
                 cpu[label].append(time.process_time() - t0)
-            sweeper.K.run_block = now
+            sweeper.run_block = now
             base, plain = frames["baseline kernel"], frames["poincare = 0"]
             same &= list(base.columns) == list(plain.columns) and all(
                 base[c].equals(plain[c]) for c in base.columns if c != "message")
             with_pc = frames[f"poincare = {record}"]
             same &= all(base[c].equals(with_pc[c]) for c in base.columns if c != "message")
     finally:
-        sweeper.K.run_block = now
+        sweeper.run_block = now
         import _kernel_copy
 
         _kernel_copy.unload(C.RESULTS / "_baseline", alt.__name__.rsplit(".", 1)[0])

@@ -47,7 +47,7 @@ def _cases(quick: bool):
 
 
 class _Profile:
-    """Kernel time by kind of run, by wrapping dopri5.run_point (one thread only)."""
+    """Kernel time by kind of run, by wrapping kernel.driver.run_point (one thread only)."""
 
     def __init__(self):
         self.kinds: dict[str, list] = {}
@@ -55,10 +55,10 @@ class _Profile:
 
     def __enter__(self):
         from dytem_fast import periodmap
-        from dytem_fast.kernel import dopri5
+        from dytem_fast.kernel import driver, layout
 
-        self._mods = (dopri5, periodmap.PeriodMap)
-        self._run, self._jac = dopri5.run_point, periodmap.PeriodMap.jacobian
+        self._mods = (driver, periodmap.PeriodMap)
+        self._run, self._jac = driver.run_point, periodmap.PeriodMap.jacobian
         run, jac, prof = self._run, self._jac, self
 
         def timed(*args):
@@ -71,7 +71,7 @@ class _Profile:
             k = prof.kinds.setdefault(kind, [0, 0.0, 0])
             k[0] += 1
             k[1] += dt
-            k[2] += int(args[22][dopri5.R_STEPS])  # run_point's reductions array: its steps
+            k[2] += int(args[22][layout.R_STEPS])  # run_point's reductions array: its steps
             return out
 
         def jacobian(pm, u, g0):
@@ -81,7 +81,7 @@ class _Profile:
             finally:
                 prof.in_jacobian = False
 
-        dopri5.run_point = timed
+        driver.run_point = timed
         periodmap.PeriodMap.jacobian = jacobian
         return self
 

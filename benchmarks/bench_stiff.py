@@ -4,10 +4,10 @@ Systems A and B have bearings of 3.5e12 N/m: a bearing mode near 1.9e6 rad/s, 46
 mesh frequency at 16000 rpm, that carries no dynamics of interest but sets the step size
 of an explicit method (its stability limit). Model "dytem-qs" replaces the bearing
 equations by their static deflection under the mesh force (in series with the mesh spring,
-:func:`dytem_fast.kernel.dopri5.mesh_force`), which removes that mode.
+:func:`dytem_fast.kernel.rhs.mesh_force`), which removes that mode.
 
 1. Per point (A, B at 8000, 10000, 12500, 15000 rpm; 100 settle + 20 record cycles):
-   kernel time of both models (``dopri5.run_point``, interleaved, best of several), RHS
+   kernel time of both models (``driver.run_point``, interleaved, best of several), RHS
    evaluations, and the error of "dytem-qs" against the full 12-state model: dynamic
    factors (target within 0.1 %), max mesh force, DTE peak-to-peak, and the bearing force
    (reported: the full model's bearing force carries the bearing mode's ringing at the
@@ -28,7 +28,7 @@ import _common as C
 from bench_native import KernelPoint, interleaved
 from dytem_fast import sweep
 from dytem_fast.kernel import pack
-from dytem_fast.kernel import dopri5 as K
+from dytem_fast.kernel import layout as L
 from dytem_fast.presets import ozguven1991
 
 DF_TARGET = 1e-3
@@ -39,7 +39,7 @@ DF_KEYS = ("df_pinion", "df_gear", "df_force")
 
 def _metrics(system, kp: KernelPoint, red) -> dict:
     static = np.array([pack.static_maxima(system.mesh, kp.st.points_per_cycle)])
-    m = pack.metrics_from_reductions(red[None, :], np.array([K.OK]),
+    m = pack.metrics_from_reductions(red[None, :], np.array([L.OK]),
                                      np.array([system.static_load]), static)
     return {k: float(v[0]) for k, v in m.items()}
 
@@ -66,7 +66,7 @@ def per_point(systems, speeds, settle, record, repeat, min_time) -> list[dict]:
                 "d dte_pp / dte_pp": abs(mq["dte_pp"] / mf["dte_pp"] - 1),
                 "d bearing force / bearing force": abs(mq["max_bearing_force_pinion"]
                                                        / mf["max_bearing_force_pinion"] - 1),
-                "ok": last["full"]["status"] == K.OK and last["qs"]["status"] == K.OK,
+                "ok": last["full"]["status"] == L.OK and last["qs"]["status"] == L.OK,
             })
     return rows
 

@@ -44,7 +44,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
       (constant k = 1/mean(1/k_m), eq. 22-24).
     model: ``"dytem"`` (6 DOF) or ``"dyte"`` (gear pair only, MODEL.md section 10), or
       ``"dytem-qs"``: DYTEM with quasi-static bearings (their deflection W/k in series with
-      the mesh, no bearing inertia or damping: :func:`dytem_fast.kernel.dopri5.mesh_force`),
+      the mesh, no bearing inertia or damping: :func:`dytem_fast.kernel.rhs.mesh_force`),
       for bearings far stiffer than the excitation (natural frequencies >= 20x the mesh
       frequency, else a ValidationError): it removes the step-size limit of the stiff
       bearing modes (systems A, B: about 10x faster, dynamic factors within 0.1 %,
@@ -68,7 +68,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
     max_step: largest step, in mesh cycles. max_steps: attempted-step budget (default
       20000 per mesh cycle); a run that exhausts it ends with status ``max_steps``.
     locate_switches, breakpoints: the discontinuity handling of the kernel (module
-      docstring of :mod:`dytem_fast.kernel.dopri5`); on by default.
+      docstring of :mod:`dytem_fast.kernel.driver`); on by default.
     history: keep the time history of the recording window.
     orders: the metrics add the DTE and mesh-force amplitudes at the mesh orders 0.5, 1,
       1.5, ..., ``orders`` over the recording window (``dte_order_1``, ``force_order_1_5``,

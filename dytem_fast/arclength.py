@@ -57,7 +57,7 @@ import numpy as np
 
 from .bifurcations import (BRANCH_END_KINDS, COMPLEX_TOL, TESTS, BranchEnd,  # noqa: F401
                            _crossing_multiplier, crossing_kinds, interpolate_crossing)
-from .kernel import dopri5 as K
+from .kernel import layout as L
 from .options import ShootingOptions
 from .periodmap import PeriodMap, Reduction, floquet
 
@@ -120,7 +120,7 @@ class SpeedMaps:
         p = self.p
         if rpm != self.rpm_ref:
             p = self.p.copy()
-            p[K.P_FMESH] = self.p[K.P_FMESH] * (rpm / self.rpm_ref)
+            p[L.P_FMESH] = self.p[L.P_FMESH] * (rpm / self.rpm_ref)
         return PeriodMap(p, self.table, self.settings, self.space, self.cycles, self.fd_step,
                          self.pool)
 
@@ -148,7 +148,7 @@ class SpeedMaps:
         if dg is None:
             return None
         g2, _, st = self.value(u, rpm + SPEED_FD * RPM_UNIT)
-        if st != K.OK:
+        if st != L.OK:
             return None
         return dg, (g2 - g) / SPEED_FD
 
@@ -200,7 +200,7 @@ def correct(maps: SpeedMaps, a: ArcPoint, ds: float, opts: ShootingOptions) -> A
         if not rpm > 0:
             return None
         g, red, st = maps.value(u, rpm)
-        if st != K.OK:
+        if st != L.OK:
             return None
         f = g - u
         h = float(a.tangent @ (x - xp))
@@ -349,7 +349,7 @@ def start_point(maps: SpeedMaps, u, rpm: float, direction: float, opts: Shooting
     speed moves with the sign of ``direction`` (the tangent's null vector from the
     Jacobian there)."""
     g, red, st = maps.value(u, rpm)
-    if st != K.OK:
+    if st != L.OK:
         return None
     t0 = np.zeros(u.size + 1)
     t0[-1] = 1.0 if direction >= 0 else -1.0
@@ -447,7 +447,7 @@ def arclength_continuation(system, rpm_start: float, *, rpm_min: float, rpm_max:
     tcyc = table_period_cycles(table[2]) or 1
     rows = []
     for q in arc.points:
-        m = point_metrics(system, st, q.red, K.OK)
+        m = point_metrics(system, st, q.red, L.OK)
         m.pop("settled", None)
         m.pop("settle_change", None)
         rows.append({"arclength": q.s, "rpm": q.rpm, **m, "shooting_residual": q.residual,

@@ -12,7 +12,7 @@ import threading
 
 import numpy as np
 
-from .kernel import dopri5 as K
+from .kernel import layout as L
 from .options import Settings, ShootingOptions
 from .periodmap import reduction
 from .shooting import Outcome, solve, table_period_cycles
@@ -208,12 +208,12 @@ def _jumps(grid, before: _Row | None, prev: _Row, row: _Row) -> bool:
     quasi-periodic response stays near the orbit) is not a jump; the jump is where the
     response lands on another attractor."""
     w0 = float(grid.vw0[grid.variant[row.index]])
-    d = abs(float(row.out.red[K.R_MAX_W]) - float(prev.out.red[K.R_MAX_W]))
+    d = abs(float(row.out.red[L.R_MAX_W]) - float(prev.out.red[L.R_MAX_W]))
     if not np.isfinite(d) or d <= JUMP_AMPLITUDE * w0:
         return False
     if before is None:
         return True
-    d_before = abs(float(prev.out.red[K.R_MAX_W]) - float(before.out.red[K.R_MAX_W]))
+    d_before = abs(float(prev.out.red[L.R_MAX_W]) - float(before.out.red[L.R_MAX_W]))
     return bool(not np.isfinite(d_before) or d > JUMP_CONTRAST * d_before)
 
 
@@ -273,11 +273,11 @@ def _branch_end(grid, prev: _Row, rpm_next: float, res: Outcome, pred, tol: floa
 
 def _count_into(red: np.ndarray, pm) -> None:
     """Add the run counters of ``pm`` (a PeriodMap) to a row's reductions."""
-    red[K.R_STEPS] += pm.steps
-    red[K.R_REJECTED] += pm.rejected
-    red[K.R_NFEV] += pm.nfev
-    red[K.R_EVENTS] += pm.events
-    red[K.R_MAX_ERR] = max(float(red[K.R_MAX_ERR]), pm.max_err)
+    red[L.R_STEPS] += pm.steps
+    red[L.R_REJECTED] += pm.rejected
+    red[L.R_NFEV] += pm.nfev
+    red[L.R_EVENTS] += pm.events
+    red[L.R_MAX_ERR] = max(float(red[L.R_MAX_ERR]), pm.max_err)
 
 
 def _join(grid, parts: list, direction: str, settings: Settings, opts: ShootingOptions,
@@ -322,7 +322,7 @@ def _distinct(a: _Row, b: _Row, w0: float) -> bool:
     if oa.converged and ob.converged and a.u is not None and b.u is not None:
         return float(np.linalg.norm(a.u - b.u)) > COEXIST_TOLERANCE
     ra, rb = oa.red, ob.red
-    d = max(abs(ra[K.R_MAX_W] - rb[K.R_MAX_W]), abs(ra[K.R_MIN_W] - rb[K.R_MIN_W]))
+    d = max(abs(ra[L.R_MAX_W] - rb[L.R_MAX_W]), abs(ra[L.R_MIN_W] - rb[L.R_MIN_W]))
     return bool(np.isfinite(d) and d > COEXIST_TOLERANCE * w0)
 
 

@@ -77,7 +77,7 @@ def run(system: str = typer.Argument(..., help="Preset name or system TOML file.
     if output is not None and output.suffix not in (".parquet", ".csv"):  # before the run
         raise ValidationError("output", str(output), "the history is written as a .parquet or .csv file")
     if output is not None and output.exists() and not force:
-        from .store import _is_results_file
+        from .storage.folders import _is_results_file
 
         if output.is_dir() or output.suffix != ".parquet" or not _is_results_file(output):
             raise ValidationError("output", str(output), "exists and is not a dytem_fast results "
@@ -174,7 +174,8 @@ def _march_sweep(spec, out: Path, *, threads, yes, scheduler, resume, chunk_poin
     from .config import MAX_POINTS_WITHOUT_CONFIRMATION
     from .errors import ValidationError
     from .results import to_table, write_atomic
-    from .store import REFERENCE_CYCLES, _systems_provenance, work_units
+    from .storage.estimate import REFERENCE_CYCLES, work_units
+    from .storage.parts import _systems_provenance
     from .api import sweep as run
 
     for name, value, given in (("--scheduler", scheduler, scheduler is not None),
@@ -233,7 +234,11 @@ def sweep(sweep_file: Path = typer.Argument(..., help="Sweep TOML file."),
     Finished parts of the grid are written as they complete, so an interrupted run
     (Ctrl-C, a crash) keeps them, and `--resume` computes only the rest."""
     from .config import load_sweep
-    from .store import IncompleteSweep, check_inside, check_output, iter_parts, run_sweep, staging_dir
+    from .backends.base import IncompleteSweep
+    from .storage.folders import check_inside, check_output
+    from .storage.layout import staging_dir
+    from .storage.manifest import iter_parts
+    from .store import run_sweep
 
     spec = load_sweep(sweep_file)
     out = Path(output or spec.output).absolute()

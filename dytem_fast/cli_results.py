@@ -18,7 +18,7 @@ def verify(results: Path = typer.Argument(..., help="Results file or dataset fol
     against their checksums, the column statistics against the data, every grid row
     once and in order. Exit 0 when all is well, 1 when something is wrong (each problem
     on its own line)."""
-    from .store import verify as check
+    from .storage.verify import verify as check
 
     problems = check(results)
     if problems:

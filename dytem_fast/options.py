@@ -22,7 +22,7 @@ import numpy as np
 from .errors import ValidationError
 from .schema import METHODS, MODELS, N_RED, PC_HEAD, PC_UNIT, PC_VALUES, SOLVERS, STARTS
 
-#: model "dytem-qs" (quasi-static bearings, dopri5.mesh_force) is accepted where both bearing
+#: model "dytem-qs" (quasi-static bearings, kernel.rhs.mesh_force) is accepted where both bearing
 #: natural frequencies sqrt(k/m) are at least this multiple of the mesh frequency (rad/s):
 #: their dynamic amplification of a mesh harmonic n is 1 / (1 - (n w_m / w_b)^2), and
 #: the bearing deflection enters the mesh force only as q k_m / (1 + q k_m)
@@ -186,13 +186,13 @@ class _SettingsSizes:
     @property
     def reduction_size(self) -> int:
         """Length of the kernel's reduction array: the fixed reductions plus the four
-        order sums of each half order 0.5, 1, ..., ``orders`` (dopri5.accumulate_orders)."""
+        order sums of each half order 0.5, 1, ..., ``orders`` (kernel.output.accumulate_orders)."""
         return N_RED + 4 * 2 * self.orders + self.poincare_block
 
     @property
     def poincare_block(self) -> int:
-        """Length of the kernel's Poincare block (dopri5.sample_poincare): 0 when off, else
-        room for ``poincare`` samples rounded up to a multiple of dopri5.PC_UNIT."""
+        """Length of the kernel's Poincare block (kernel.output.sample_poincare): 0 when off, else
+        room for ``poincare`` samples rounded up to a multiple of kernel.layout.PC_UNIT."""
         if self.poincare == 0:
             return 0
         need = PC_HEAD + PC_VALUES * self.poincare

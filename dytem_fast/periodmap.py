@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .interrupt import interruptible
-from .kernel import dopri5 as kernel
+from .kernel import driver, layout as L
 from .modes import mesh_stiffness_matrix, pair_stiffness_matrix
 from .options import Settings, ShootingOptions
 from .schema import STATUS_NAMES
@@ -52,23 +52,23 @@ class Reduction:
 def reduction(p: np.ndarray, base: np.ndarray) -> Reduction:
     """The reduced coordinates for the kernel parameter vector ``p`` (``pack.params_vector``)
     around the static state ``base`` (``pack.initial_state`` with the steady start)."""
-    kbar = p[kernel.P_KBAR]
-    if p[kernel.P_MODEL] == kernel.MODEL_DYTE:
+    kbar = p[L.P_KBAR]
+    if p[L.P_MODEL] == L.MODEL_DYTE:
         dofs = np.array([1, 2])  # th1, th2 in the 6-DOF order (thD, th1, th2, thL, y1, y2)
-        mass = np.array([p[kernel.P_I1], p[kernel.P_I2]])
-        stiff = pair_stiffness_matrix(kbar, p[kernel.P_R1], p[kernel.P_R2])
+        mass = np.array([p[L.P_I1], p[L.P_I2]])
+        stiff = pair_stiffness_matrix(kbar, p[L.P_R1], p[L.P_R2])
     else:
         dofs = np.arange(6)
-        mass = np.array([p[kernel.P_ID], p[kernel.P_I1], p[kernel.P_I2], p[kernel.P_IL], p[kernel.P_M1], p[kernel.P_M2]])
-        stiff = mesh_stiffness_matrix(p[kernel.P_KT1], p[kernel.P_KT2], p[kernel.P_K1], p[kernel.P_K2], kbar,
-                                      p[kernel.P_R1], p[kernel.P_R2])
+        mass = np.array([p[L.P_ID], p[L.P_I1], p[L.P_I2], p[L.P_IL], p[L.P_M1], p[L.P_M2]])
+        stiff = mesh_stiffness_matrix(p[L.P_KT1], p[L.P_KT2], p[L.P_K1], p[L.P_K2], kbar,
+                                      p[L.P_R1], p[L.P_R2])
     mh = 1.0 / np.sqrt(mass)
     w2, v = np.linalg.eigh(mh[:, None] * stiff * mh[None, :])
     w = np.sqrt(np.clip(w2, 0.0, None))
     phi = mh[:, None] * v  # mass-normalised: phi^T M phi = I
     elastic = w > 1e-6 * w.max()
     n_rigid = int((~elastic).sum())
-    e_ref = 0.5 * p[kernel.P_W0] ** 2 / kbar
+    e_ref = 0.5 * p[L.P_W0] ** 2 / kbar
     sq = math.sqrt(2.0 * e_ref)
     w = w[elastic]
     phi = phi[:, elastic]
@@ -109,7 +109,7 @@ class PeriodMap:
         self.space = space  # the reduced coordinates (Reduction)
         self.cycles = int(cycles)
         self.pool = pool
-        self.hmax = settings.max_step / p[kernel.P_FMESH]
+        self.hmax = settings.max_step / p[L.P_FMESH]
         self.runs = 0
         self.steps = 0
         self.rejected = 0
@@ -121,13 +121,13 @@ class PeriodMap:
         """One kernel run from state z0 (no counting): (status, reductions). size: the
         reduction array's length, default ``Settings.reduction_size``; a longer one (a
         Settings with ``poincare`` > 0) adds the Poincare block, and the kernel then
-        samples the recording window into it (dopri5.sample_poincare) and leaves every
+        samples the recording window into it (kernel.output.sample_poincare) and leaves every
         other reduction as it is."""
         s = self.s
         out = np.zeros(s.reduction_size if size is None else size)  # with the order sums
-        h = np.zeros((0, kernel.N_HIST)) if hist is None else hist
+        h = np.zeros((0, L.N_HIST)) if hist is None else hist
         budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
-        status = interruptible(lambda stop: kernel.run_point(
+        status = interruptible(lambda stop: driver.run_point(
             self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
             int(n_settle), int(n_record), s.points_per_cycle,
             int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
@@ -136,11 +136,11 @@ class PeriodMap:
 
     def _count(self, out):
         self.runs += 1
-        self.steps += int(out[kernel.R_STEPS])
-        self.rejected += int(out[kernel.R_REJECTED])
-        self.nfev += int(out[kernel.R_NFEV])
-        self.events += int(out[kernel.R_EVENTS])
-        self.max_err = max(self.max_err, float(out[kernel.R_MAX_ERR]))
+        self.steps += int(out[L.R_STEPS])
+        self.rejected += int(out[L.R_REJECTED])
+        self.nfev += int(out[L.R_NFEV])
+        self.events += int(out[L.R_EVENTS])
+        self.max_err = max(self.max_err, float(out[L.R_MAX_ERR]))
 
     def run(self, z0, n_settle: int, n_record: int, hist=None, size: int | None = None):
         """One counted kernel run from state z0; returns (status, reductions)."""
@@ -149,11 +149,11 @@ class PeriodMap:
         return status, out
 
     def _map(self, status, out):
-        if status != kernel.OK:
+        if status != L.OK:
             return np.full(self.space.n, np.nan), out, status
-        g = self.space.coords(out[kernel.R_Y_END:kernel.R_Y_END + 12])
+        g = self.space.coords(out[L.R_Y_END:L.R_Y_END + 12])
         if not np.all(np.isfinite(g)):
-            return np.full(self.space.n, np.nan), out, kernel.NON_FINITE
+            return np.full(self.space.n, np.nan), out, L.NON_FINITE
         return g, out, status
 
     def __call__(self, u):
@@ -172,7 +172,7 @@ class PeriodMap:
         for k, (status, out) in enumerate(runs):  # counted in column order: deterministic
             self._count(out)
             gk, _, st = self._map(status, out)
-            ok = ok and st == kernel.OK
+            ok = ok and st == L.OK
             jac[:, k] = (gk - g0) / eta
         return jac if ok else None
 
@@ -205,7 +205,7 @@ def newton(pmap: PeriodMap, u0: np.ndarray, opts: ShootingOptions,
     n = pmap.space.n
     u = np.array(u0, float)
     g, red_last, st = pmap(u)
-    if st != kernel.OK:
+    if st != L.OK:
         return NewtonResult(False, u, math.inf, 0, None, None,
                             reason=f"the period map failed at the start ({STATUS_NAMES[st]})")
     F = g - u
@@ -236,7 +236,7 @@ def newton(pmap: PeriodMap, u0: np.ndarray, opts: ShootingOptions,
         for _ in range(6):  # backtracking: halve the step until the residual falls
             ut = u + lam * du
             gt, rt, stt = pmap(ut)
-            if stt == kernel.OK:
+            if stt == L.OK:
                 Ft = gt - ut
                 rho_t = float(np.linalg.norm(Ft))
                 if rho_t < (1.0 - 1e-4 * lam) * rho or rho_t <= opts.tol:
@@ -292,9 +292,9 @@ def poincare_points(pm: PeriodMap, z0: np.ndarray, ncyc: int, count: int) -> np.
     z = np.asarray(z0, float)
     for _ in range(count):
         status, out = pm.run(z, 0, ncyc)
-        if status != kernel.OK:
+        if status != L.OK:
             return None
-        z = out[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
+        z = out[L.R_Y_END:L.R_Y_END + 12].copy()
         pts.append(pm.space.coords(z))
     return np.array(pts)
 
@@ -357,7 +357,7 @@ def least_period(pm: PeriodMap, u: np.ndarray, k: int, ncyc: int, tol: float) ->
             if k % j == 0:
                 pm.cycles = j * ncyc
                 g, _, st = pm(u)
-                if st == kernel.OK and float(np.linalg.norm(g - u)) <= max(100.0 * tol, 1e-4):
+                if st == L.OK and float(np.linalg.norm(g - u)) <= max(100.0 * tol, 1e-4):
                     return j
     finally:
         pm.cycles = cycles

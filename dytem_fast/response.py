@@ -3,7 +3,7 @@ unsettled or failed, decided from its Poincaré samples.
 
 The kernel samples the state once per excitation period (the mesh period, or the table's
 hunting period where the mesh table repeats only after several mesh cycles) over the
-recording window (``dopri5.sample_poincare``); :func:`poincare_samples` returns the last
+recording window (``kernel.output.sample_poincare``); :func:`poincare_samples` returns the last
 ``Settings.poincare`` of them per point. A sample is (DTE, its rate, mesh force, pinion
 shaft torque); the classifier works in the section plane (DTE, DTE rate), the rate made
 comparable by the mesh frequency, both relative to the DTE range s of the recording
@@ -100,17 +100,18 @@ def poincare_samples(red: np.ndarray, settings) -> np.ndarray:
     the last ``poincare`` of each point's recording window (NaN where the window had
     fewer, or the row none): DTE (m), DTE rate (m/s), mesh force (N), pinion shaft torque
     (N m; NaN for DYTE)."""
-    from .kernel import dopri5 as kernel
+    from .kernel import layout as L
 
     red = np.atleast_2d(red)
     n, m = red.shape[0], settings.poincare
-    out = np.full((n, m, kernel.PC_VALUES), np.nan)
+    out = np.full((n, m, L.PC_VALUES), np.nan)
     block = settings.poincare_block
     if m == 0 or block == 0 or red.shape[1] < settings.reduction_size:
         return out
     start = settings.reduction_size - block
-    cap = (block - kernel.PC_HEAD) // kernel.PC_VALUES
-    ring = red[:, start + kernel.PC_HEAD:start + kernel.PC_HEAD + cap * kernel.PC_VALUES].reshape(n, cap, kernel.PC_VALUES)
+    cap = (block - L.PC_HEAD) // L.PC_VALUES
+    ring = red[:, start + L.PC_HEAD:start + L.PC_HEAD + cap * L.PC_VALUES].reshape(
+        n, cap, L.PC_VALUES)
     count = np.nan_to_num(red[:, start], nan=0.0).astype(np.int64)
     for i in range(n):
         c = int(count[i])

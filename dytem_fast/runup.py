@@ -30,7 +30,7 @@ def march_sweep(systems, rpm, march: str, *, vary=None, settings, method="ste", 
     """The sweep's rows for a run-up ("up"), run-down ("down") or both, each speed from
     the previous speed's end state; columns as :func:`dytem_fast.sweep` plus
     ``branch`` (the direction of the row's chain). Rows in chain order."""
-    from .kernel import dopri5 as K  # here: loading a sweep file must not import numba
+    from .kernel import layout as L  # here: loading a sweep file must not import numba
     from .sweeper import build_grid, default_threads, results_frame
 
     rpm = np.atleast_1d(np.asarray(rpm, dtype=float))
@@ -60,7 +60,7 @@ def march_sweep(systems, rpm, march: str, *, vary=None, settings, method="ste", 
             r = c * nr + j
             y0 = grid.y0(i) if y0 is None else y0
             status[r] = run_one(grid, int(i), np.ascontiguousarray(y0, dtype=float), red[r])
-            y0 = red[r, K.R_Y_END:K.R_Y_END + 12].copy() if status[r] == K.OK else None
+            y0 = red[r, L.R_Y_END:L.R_Y_END + 12].copy() if status[r] == L.OK else None
             done[0] += 1
             if progress is not None:
                 progress(done[0], red.shape[0])
@@ -85,16 +85,16 @@ def march_sweep(systems, rpm, march: str, *, vary=None, settings, method="ste", 
 def run_one(grid, i: int, y0: np.ndarray, red: np.ndarray) -> int:
     """Point ``i`` of the grid from state ``y0``, as the block driver runs it; ``red``
     (a row of reduction_size) receives its reductions. Returns the status."""
-    from .kernel import dopri5 as K
+    from .kernel import driver, layout as L
 
     s = grid.settings
     km, xs, period, interp, bps, share, s1, s2, eps = grid.table(i)
     fm = float(grid.fmesh[i])
     out = np.empty(red.size)
-    st = K.run_point(grid.point_params(i), km, xs, period, interp, bps, share, s1, s2, eps, y0,
+    st = driver.run_point(grid.point_params(i), km, xs, period, interp, bps, share, s1, s2, eps, y0,
                      s.settle_cycles, s.record_cycles, s.points_per_cycle, int(s.solver == "fixed"),
                      s.substeps, s.rtol, s.atol, s.max_step / fm, s.step_budget,
-                     int(s.locate_switches), int(s.breakpoints), out, np.empty((0, K.N_HIST)),
-                     K.NO_STOP)
+                     int(s.locate_switches), int(s.breakpoints), out, np.empty((0, L.N_HIST)),
+                     L.NO_STOP)
     red[:] = out
     return int(st)

@@ -107,7 +107,7 @@ HISTORY_UNITS = {
     "shaft_torque_pinion": "N*m", "shaft_torque_gear": "N*m", "regime": "-",
     "mesh_stiffness": "N/m", "static_te": "m",
 }
-#: History column -> its column in the kernel's history array (dopri5.H_TIME ...)
+#: History column -> its column in the kernel's history array (kernel.layout.H_TIME ...)
 HISTORY_INDEX = {name: i for i, name in enumerate(HISTORY_UNITS)}
 N_HIST = len(HISTORY_UNITS)
 

@@ -4,7 +4,7 @@ multipliers, and the time-marching fallback.
 A steady response of period T = N / f_mesh (N = the mesh table's period in mesh cycles,
 1 for perfect gears) is a fixed point of the period map z(0) -> z(T). The map is
 evaluated with the same Numba Dormand-Prince kernel as every other run
-(:func:`dytem_fast.kernel.dopri5.run_point` with ``n_settle = 0`` and
+(:func:`dytem_fast.kernel.driver.run_point` with ``n_settle = 0`` and
 ``n_record = N``), so a shooting solution and a time-marching solution are solutions of
 the same discrete model.
 
@@ -115,7 +115,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernel import dopri5 as kernel
+from .kernel import layout as L
 from .kernel.pack import check_rpm, initial_state, params_vector, table_arrays
 from .options import Settings, ShootingOptions
 from .periodmap import (PeriodMap, Reduction, candidate_periods, flip_kick,
@@ -225,7 +225,7 @@ class _Shot:
                  history: bool, pool):
         self.p, self.table, self.settings, self.space, self.opts = p, table, settings, space, opts
         self.ncyc = table_period_cycles(table[2])
-        self.hist = (np.zeros((settings.record_cycles * settings.points_per_cycle, kernel.N_HIST))
+        self.hist = (np.zeros((settings.record_cycles * settings.points_per_cycle, L.N_HIST))
                      if history else None)
         self.pm = PeriodMap(p, table, settings, space, self.ncyc or 1, opts.fd_step, pool)
         self.iterations = 0
@@ -264,7 +264,7 @@ class _Shot:
             hist[:] = 0.0
             st, rec = pm.run(state, 0, cycles if unstable else settings.record_cycles, hist)
         elif unstable or not self.opts.record_window or settings.record_cycles == cycles:
-            st, rec = kernel.OK, res.red_last.copy()  # the orbit period that closed Newton
+            st, rec = L.OK, res.red_last.copy()  # the orbit period that closed Newton
         else:
             st, rec = pm.run(state, 0, settings.record_cycles)
         if unstable:
@@ -301,7 +301,7 @@ class _Shot:
         """No orbit and no fallback: NaN reductions, the notes as the message."""
         rec = np.full(self.settings.reduction_size, np.nan)
         _totals(rec, self.pm)
-        return Outcome(rec, kernel.NON_FINITE, False, self.iterations, self.best, math.nan, None,
+        return Outcome(rec, L.NON_FINITE, False, self.iterations, self.best, math.nan, None,
                        None, march_from, False, "shooting failed: " + "; ".join(self.notes),
                        self.hist, self.pm.runs, self.refused)
 
@@ -314,13 +314,13 @@ class _Shot:
         sampled = march_settings(settings, ncyc)
         st, rec = pm.run(march_from, settings.settle_cycles, settings.record_cycles, self.hist,
                          sampled.reduction_size)
-        marched_type = march_response(rec, sampled, st, self.p[kernel.P_FMESH])
+        marched_type = march_response(rec, sampled, st, self.p[L.P_FMESH])
         rec = rec[:settings.reduction_size].copy()  # the Poincare block only classifies
-        end = rec[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
+        end = rec[L.R_Y_END:L.R_Y_END + 12].copy()
         marched_note = f"time-marched {settings.settle_cycles} + {settings.record_cycles} cycles"
         why = "; ".join(self.notes) or "no orbit"
         tried = [1]
-        if st == kernel.OK and self.space.ok and ncyc is not None:
+        if st == L.OK and self.space.ok and ncyc is not None:
             res, fl = self.attempt(self.space.coords(end), ncyc, None)
             # after a march the attractor is near: only a stable orbit is the steady state
             if fl is not None and fl[1] < 1.0:
@@ -338,7 +338,7 @@ class _Shot:
         if ncyc is not None:
             msg += (" (no stable orbit of period " + " or ".join(str(k * ncyc) for k in tried)
                     + " cycles found)")
-        if st == kernel.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
+        if st == L.OK and sampled.poincare < MARCH_POINCARE:  # too short a window to classify
             marched_type = classify_continued(pm, end, ncyc)
         return Outcome(rec, st, False, self.iterations, self.best, math.nan, None, None, end,
                        True, msg, self.hist, pm.runs, self.refused, marched_type)
@@ -352,8 +352,8 @@ class _Shot:
         kick = flip_kick(self.flipped)
         if kick is not None:  # march again, from the flipped orbit kicked off it
             stm, outm = pm.run(self.space.state(kick), 0, settings.settle_cycles)
-            if stm == kernel.OK:
-                origin = outm[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
+            if stm == L.OK:
+                origin = outm[L.R_Y_END:L.R_Y_END + 12].copy()
                 kicked = (f" and {settings.settle_cycles} from the unstable period-1 "
                           "orbit kicked along its flip eigenvector")
         for k in candidate_periods(pm, origin, ncyc, self.opts.max_period):
@@ -372,9 +372,9 @@ class _Shot:
                 # yet can fall onto the unstable shorter orbit inside it (its k-period
                 # map is nearly singular there): march on, then try once more
                 stm, outm = pm.run(start, 0, settings.settle_cycles)
-                if stm != kernel.OK:
+                if stm != L.OK:
                     break
-                start = outm[kernel.R_Y_END:kernel.R_Y_END + 12].copy()
+                start = outm[L.R_Y_END:L.R_Y_END + 12].copy()
                 more += f" and {settings.settle_cycles} more"
         return None
 
@@ -408,7 +408,7 @@ def classify_continued(pm: PeriodMap, z_end: np.ndarray, ncyc: int | None) -> st
     sampled = dataclasses.replace(pm.s, record_cycles=max(pm.s.record_cycles, n),
                                   poincare=MARCH_POINCARE)
     status, red = pm._kernel(np.asarray(z_end, float), 0, n, None, sampled.reduction_size)
-    return march_response(red, sampled, status, pm.p[kernel.P_FMESH])
+    return march_response(red, sampled, status, pm.p[L.P_FMESH])
 
 
 def march_response(red: np.ndarray, sampled: Settings, status: int, fmesh: float) -> str:
@@ -419,12 +419,12 @@ def march_response(red: np.ndarray, sampled: Settings, status: int, fmesh: float
     four excitation periods (nothing shows the response stationary)."""
     from .response import classify, poincare_samples
 
-    if status != kernel.OK:
+    if status != L.OK:
         return "failed"
     if sampled.poincare == 0:
         return "unsettled"
     samples = poincare_samples(red[None, :], sampled)[0]
-    label, _ = classify(samples, float(red[kernel.R_MAX_X] - red[kernel.R_MIN_X]), float(fmesh), True,
+    label, _ = classify(samples, float(red[L.R_MAX_X] - red[L.R_MIN_X]), float(fmesh), True,
                         sampled.max_period)
     return label
 
@@ -443,11 +443,11 @@ def response_type(out: "Outcome", table_cycles: int | None) -> str:
 
 def _totals(rec: np.ndarray, pm: PeriodMap) -> None:
     """Counters of the recording row = totals over every kernel run of the point."""
-    rec[kernel.R_STEPS] = pm.steps
-    rec[kernel.R_REJECTED] = pm.rejected
-    rec[kernel.R_NFEV] = pm.nfev
-    rec[kernel.R_EVENTS] = pm.events
-    rec[kernel.R_MAX_ERR] = pm.max_err
+    rec[L.R_STEPS] = pm.steps
+    rec[L.R_REJECTED] = pm.rejected
+    rec[L.R_NFEV] = pm.nfev
+    rec[L.R_EVENTS] = pm.events
+    rec[L.R_MAX_ERR] = pm.max_err
 
 
 # ====================================================================== simulate()
@@ -485,7 +485,7 @@ def simulate_shooting(system, rpm: float, settings: Settings, *, history: bool =
     kept = None
     if history:
         n_rec = settings.record_cycles * settings.points_per_cycle
-        rows = int(min(n_rec, out.red[kernel.R_N])) if np.isfinite(out.red[kernel.R_N]) else 0
+        rows = int(min(n_rec, out.red[L.R_N])) if np.isfinite(out.red[L.R_N]) else 0
         kept = out.history[:rows]  # Response.history builds the table on first access
     resp = Response(system, rpm, settings, metrics, kept)
     resp.orbit = out.orbit

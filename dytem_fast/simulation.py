@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .interrupt import interruptible
-from .kernel import dopri5 as kernel
+from .kernel import driver, layout as L
 from .kernel.pack import (check_quasi_static, check_rpm, order_amplitudes,
                           dyte_nan, initial_state, metrics_from_reductions, params_vector,
                           static_maxima, table_arrays)
@@ -83,19 +83,19 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
     y0 = initial_state(system, settings)
     km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)
     n_rec = settings.record_cycles * settings.points_per_cycle
-    hist = np.zeros((n_rec if history else 0, kernel.N_HIST))
+    hist = np.zeros((n_rec if history else 0, L.N_HIST))
     red = np.zeros(settings.reduction_size)
-    status = interruptible(lambda stop: kernel.run_point(
+    status = interruptible(lambda stop: driver.run_point(
         p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
         settings.settle_cycles, settings.record_cycles,
         settings.points_per_cycle, int(settings.solver == "fixed"),
         settings.substeps, settings.rtol, settings.atol,
-        settings.max_step / p[kernel.P_FMESH], settings.step_budget,
+        settings.max_step / p[L.P_FMESH], settings.step_budget,
         int(settings.locate_switches), int(settings.breakpoints), red, hist, stop))
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
-    rows = int(min(n_rec, red[kernel.R_N])) if status == OK else int(red[kernel.R_N])
+    rows = int(min(n_rec, red[L.R_N])) if status == OK else int(red[L.R_N])
     return Response(system, rpm, settings, metrics, hist[:rows] if history else None)
 
 

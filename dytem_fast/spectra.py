@@ -11,7 +11,7 @@ no window function needed):
 so ``x(t) = a0 + A cos(2 pi k f_m t + p)`` gives A at order k and 0 at the other orders
 of the grid (Oppenheim & Schafer, Discrete-Time Signal Processing, 3rd ed., sec. 8.5).
 The same sums are accumulated inside the kernel for the sweep columns
-``dte_order_<k>`` / ``force_order_<k>`` (``dopri5.accumulate_orders``,
+``dte_order_<k>`` / ``force_order_<k>`` (``kernel.output.accumulate_orders``,
 :func:`dytem_fast.kernel.pack.order_amplitudes`); this module works on recorded
 histories (``Response.history``) and needs no Numba.
 """

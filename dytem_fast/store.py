@@ -55,33 +55,23 @@ from typing import Callable
 
 import numpy as np
 
-from .backends.base import IncompleteSweep  # noqa: F401  (raised by the run and the merge)
-from .backends.jobs import GridJob, encode_part, job_of, part_frame, points_match  # noqa: F401
-from .config import MAX_POINTS, check_grid_size  # noqa: F401  (grids above MAX_POINTS are refused)
+from .backends.base import IncompleteSweep
+from .backends.jobs import job_of
+from .config import check_grid_size
 from .errors import ValidationError
-# the store's modules, and their names here (tests and callers use them as store.X)
-from .storage.layout import (  # noqa: F401
-    COMMON, Damaged, FORMAT, KINDS, LAYOUTS, LOCK, MANIFEST, MANIFEST_KEYS, MANIFEST_SAVE_S,
-    MARKER, MARKER_TEXT, MAX_PARTS, MERGE_ROW_GROUP, Plan, READ_FORMATS, REFERENCE_POINT_S,
-    SINGLE_FILE_MAX_POINTS, SweepSummary, TASK_TARGET_S, _SHA, _is_int, cluster_chunk_points,
-    default_chunk_points, part_identity, staging_dir)
-from .storage.folders import (  # noqa: F401
-    _is_ours, _is_results_file, _mark, _move_aside, _own_entries, _remove, _remove_ours,
-    _remove_replaced, check_inside, check_output)
-from .storage.parts import (  # noqa: F401
-    _categories, _entry, _meta_intact, _part_rows, _read_checked, _systems_provenance,
-    check_part, chunk_frame, common_table, content_hash, file_sha256, grid_of, hashed_settings,
-    part_ok, read_common, write_common)
-from .storage.manifest import (  # noqa: F401
-    _locked, _old_format, _parts_in, _plan_from_parts, _read_manifest, _rows_ok,
-    _write_json_atomic, iter_parts, validate_manifest)
-from .storage.estimate import (  # noqa: F401
-    ConfirmationRequired, Estimate, REFERENCE_CYCLES, REFERENCE_PPC, _duration, _points_done,
-    _sample_indices, _size, estimate, memory_estimate, settings_of, work_units)
-from .storage.merge import (  # noqa: F401
-    _final_meta, _finalize, _merge, _output_state, _part_table, _tally, _unpack)
-from .storage.verify import (  # noqa: F401
-    _check_statistics, _verify_dataset, _verify_file, verify)
+from .storage.layout import (Damaged, FORMAT, LAYOUTS, MANIFEST, MANIFEST_SAVE_S, Plan,
+                             REFERENCE_POINT_S, SINGLE_FILE_MAX_POINTS, SweepSummary,
+                             cluster_chunk_points, default_chunk_points, part_identity,
+                             staging_dir)
+from .storage.folders import _is_ours, _mark, _remove, _remove_ours, check_inside, check_output
+from .storage.parts import (_categories, _entry, _meta_intact, _part_rows, _systems_provenance,
+                            check_part, common_table, content_hash, read_common, write_common)
+from .storage.manifest import (_locked, _old_format, _parts_in, _plan_from_parts, _read_manifest,
+                               _write_json_atomic, validate_manifest)
+from .storage.estimate import (ConfirmationRequired, Estimate, REFERENCE_CYCLES, _points_done,
+                               estimate, work_units)
+from .storage.merge import _finalize, _output_state, _tally, _unpack
+from .storage.verify import verify
 
 
 # ------------------------------------------------------------------- entry point

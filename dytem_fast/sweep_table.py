@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .kernel import dopri5 as K
+from .kernel import layout as L
 from .kernel.pack import dyte_nan, metrics_from_reductions, order_amplitudes
 from .options import Settings
 from .schema import METRIC_UNITS, STATUS_MESSAGES, STATUS_NAMES
@@ -60,8 +60,8 @@ def response_columns(red: np.ndarray, settings: Settings, status: np.ndarray,
 
     red = np.atleast_2d(red)
     samples = poincare_samples(red, settings)
-    ok = np.asarray(status) == K.OK
-    labels, rho = classify_rows(samples, red[:, K.R_MAX_X] - red[:, K.R_MIN_X], fmesh, ok,
+    ok = np.asarray(status) == L.OK
+    labels, rho = classify_rows(samples, red[:, L.R_MAX_X] - red[:, L.R_MIN_X], fmesh, ok,
                                 settings.max_period)
     dte = np.empty(red.shape[0], dtype=object)
     force = np.empty(red.shape[0], dtype=object)

@@ -2,7 +2,7 @@
 
 The grid is flattened to arrays once (:class:`Grid`), cut into blocks of points, and the
 blocks run on a pool of Python threads, each calling the jitted serial driver
-``dopri5.run_block`` with the GIL released ("threads over nogil kernels"). Blocks are
+``kernel.blocks.run_block`` with the GIL released ("threads over nogil kernels"). Blocks are
 handed out dynamically, costliest first, so slow points (low speed, stiff bearings) do
 not leave a core idle at the end. Each point writes only its own output rows, so the
 results are bit-for-bit identical for any thread count and any blocking. No time history
@@ -25,7 +25,8 @@ import pandas as pd
 
 from .errors import ValidationError
 from .modes import natural_frequencies
-from .kernel import dopri5 as K
+from .kernel import layout as L
+from .kernel.blocks import run_block
 from .kernel.pack import (check_quasi_static, check_rpm, initial_state, metrics_from_reductions,
                           order_amplitudes, params_vector, static_maxima, table_arrays)
 from .options import Settings
@@ -64,7 +65,7 @@ class Grid:
     def point_params(self, i: int) -> np.ndarray:
         """The kernel's parameter vector of point ``i`` (a new array)."""
         p = self.vparams[self.variant[i]].copy()
-        p[K.P_FMESH] = self.fmesh[i]
+        p[L.P_FMESH] = self.fmesh[i]
         return p
 
     def y0(self, i: int) -> np.ndarray:
@@ -262,7 +263,7 @@ def build_grid(systems, rpm, *, vary=None, settings: Settings, method="ste", mod
 def excitation_period_cycles(period: float) -> int:
     """The Poincare sampling interval of a mesh table of ``period`` mesh cycles: the
     table period where it is a whole number of cycles (the hunting period), else one
-    mesh cycle (the rule of dopri5.sample_poincare)."""
+    mesh cycle (the rule of output.sample_poincare)."""
     from .shooting import table_period_cycles
 
     return table_period_cycles(period) or 1
@@ -390,7 +391,7 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
     def work(block):
         if stop is not None and stop.is_set():
             return 0
-        K.run_block(block, *args, red, status, K.NO_STOP if stop_flag is None else stop_flag)
+        run_block(block, *args, red, status, L.NO_STOP if stop_flag is None else stop_flag)
         return block.size
 
     done = 0

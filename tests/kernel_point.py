@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from dytem_fast.kernel import driver, layout as L
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 
 
 class Point:

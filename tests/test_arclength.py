@@ -17,7 +17,8 @@ from dytem_fast import simulate
 from dytem_fast.arclength import arclength_continuation, solutions_at
 from dytem_fast.continuation import continuation_sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector
+from dytem_fast.kernel.pack import initial_state, params_vector
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.periodmap import floquet, reduction
 

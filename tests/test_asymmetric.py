@@ -19,7 +19,8 @@ from scipy.integrate import solve_ivp
 
 from dytem_fast import simulate
 from dytem_fast.kernel import layout as L, rhs as KR
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.modes import matrices, modes, natural_frequencies
 from test_physics import linear_solution  # noqa: E402  (the linear response, one derivation)

@@ -23,7 +23,7 @@ from typer.testing import CliRunner
 
 from dytem_fast.cli import app
 from dytem_fast import config
-from dytem_fast.config import MAX_POINTS_WITHOUT_CONFIRMATION, load_sweep, load_system
+from dytem_fast.config import MAX_POINTS, MAX_POINTS_WITHOUT_CONFIRMATION, load_sweep, load_system
 from dytem_fast.errors import ValidationError
 from dytem_fast.presets import preset
 from dytem_fast.system import _FIELDS, OVERRIDES
@@ -394,7 +394,7 @@ def test_huge_grids_are_refused_or_need_confirmation(tmp_path, monkeypatch, nums
         return grid
 
     monkeypatch.setattr(sweeper, "build_grid", recording_build)
-    if n > store.MAX_POINTS:
+    if n > MAX_POINTS:
         raises_naming(lambda: load_sweep(path), "grid")
     elif n > MAX_POINTS_WITHOUT_CONFIRMATION:
         err = raises_naming(lambda: store.run_sweep(path, tmp_path / "never.parquet", threads=1), "grid")

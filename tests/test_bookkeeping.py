@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from dytem_fast import simulate
-from dytem_fast.kernel.pack import SETTLED_TOLERANCE
+from dytem_fast.options import SETTLED_TOLERANCE
 from dytem_fast.mesh.table import MeshTable
 
 PPC = 50

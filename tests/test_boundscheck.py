@@ -13,10 +13,10 @@ import sys
 
 SCRIPT = """
 import numpy as np
-from dytem_fast.kernel import dopri5 as K
-print("boundscheck", K.BOUNDSCHECK, K.JIT.get("boundscheck", False), K.JIT["cache"])
+from dytem_fast.kernel import jit, step
+print("boundscheck", jit.BOUNDSCHECK, jit.JIT.get("boundscheck", False), jit.JIT["cache"])
 try:
-    K.dense(0.5, 1e-3, np.zeros(12), np.zeros((7, 12)), np.empty(5))
+    step.dense(0.5, 1e-3, np.zeros(12), np.zeros((7, 12)), np.empty(5))
 except IndexError as exc:
     print("IndexError", exc)
 """
@@ -39,13 +39,13 @@ def test_bounds_checked_kernel_raises_index_error():
 
 
 def test_switch_off_by_default():
-    from dytem_fast.kernel import dopri5 as K
+    from dytem_fast.kernel import jit
 
     if os.environ.get("DYTEM_BOUNDSCHECK") == "1":  # the CI's checked job
-        assert K.BOUNDSCHECK and K.JIT["boundscheck"] and not K.JIT["cache"]
+        assert jit.BOUNDSCHECK and jit.JIT["boundscheck"] and not jit.JIT["cache"]
         return
-    assert not K.BOUNDSCHECK and "boundscheck" not in K.JIT and K.JIT["cache"]
-    res = subprocess.run([sys.executable, "-c", "from dytem_fast.kernel import dopri5 as K; "
-                          "print(K.BOUNDSCHECK)"], env={**os.environ, "DYTEM_BOUNDSCHECK": "0"},
+    assert not jit.BOUNDSCHECK and "boundscheck" not in jit.JIT and jit.JIT["cache"]
+    res = subprocess.run([sys.executable, "-c", "from dytem_fast.kernel import jit; "
+                          "print(jit.BOUNDSCHECK)"], env={**os.environ, "DYTEM_BOUNDSCHECK": "0"},
                          capture_output=True, text=True, timeout=120)
     assert res.stdout.strip() == "False", res.stderr

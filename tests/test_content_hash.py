@@ -18,9 +18,9 @@ import pytest
 
 from dytem_fast.config import SweepSpec, load_sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel.pack import Settings
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
-from dytem_fast.store import content_hash, grid_of
+from dytem_fast.storage.parts import content_hash, grid_of
 from dytem_fast.system import _FIELDS
 
 RPM = np.array([6000.0, 9000.0, 12000.0])

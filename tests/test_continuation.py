@@ -16,10 +16,13 @@ import pytest
 
 from dytem_fast.continuation import continuation_sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel import layout as L
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.modes import natural_frequencies, resonance_speeds
 from dytem_fast.periodmap import PeriodMap, reduction
+
+from kernel_point import Point
 
 #: 250 rpm steps: coarse for CI time, fine enough for continuation to stay on a branch.
 RPM = np.arange(5500.0, 11001.0, 250.0)
@@ -111,8 +114,8 @@ def _march(system, rpm, z0, cycles):
     st = Settings(start="shooting")
     pm = PeriodMap(params_vector(system, rpm, st), table_arrays(system.mesh), st, None, 1)
     status, out = pm.run(z0, cycles - 1, 1)
-    assert status == K.OK
-    return out[K.R_MAX_W]
+    assert status == L.OK
+    return out[L.R_MAX_W]
 
 
 def test_stability_flags_agree_with_time_marching(system_a, both):
@@ -354,21 +357,16 @@ def test_every_converged_row_is_a_closed_orbit_of_the_kernel(system_a, both):
     speed of z(0) gives 1e-3 to 3e-2."""
     s = Settings(start="shooting")
     base = initial_state(system_a, Settings())
-    km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system_a.mesh)
     states = both.attrs["orbit_states"]
     conv = np.flatnonzero(both["converged"].to_numpy())
     assert conv.size > 0
     for i in conv[:: max(1, conv.size // 12)]:  # a dozen rows over both branches
         rpm = float(both["rpm"].iloc[i])
-        p = params_vector(system_a, rpm, s)
         z0 = np.ascontiguousarray(states[i])
-        red = np.zeros(K.N_RED)
-        st = K.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps, z0, 0, 1,
-                         s.points_per_cycle, 0, s.substeps, s.rtol, s.atol,
-                         s.max_step / p[K.P_FMESH], s.step_budget, 1, 1, red,
-                         np.zeros((0, K.N_HIST)), K.NO_STOP)
-        assert st == K.OK
-        zT = red[K.R_Y_END:K.R_Y_END + 12]
+        st, red, _ = Point(system_a, rpm, s, y0=z0).run(n_settle=0, n_record=1, locate=1,
+                                                        use_bp=1)
+        assert st == L.OK
+        zT = red[L.R_Y_END:L.R_Y_END + 12]
         for group in ([0, 2, 4, 6], [1, 3, 5, 7], [8, 10], [9, 11]):
             scale = np.max(np.abs(z0[group] - base[group])) + 1e-300
             assert np.max(np.abs(zT[group] - z0[group])) <= 1e-4 * scale, (rpm, group)

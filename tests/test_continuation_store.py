@@ -19,6 +19,7 @@ from dytem_fast import store
 from dytem_fast.config import load_sweep
 from dytem_fast.continuation import continuation_sweep
 from dytem_fast.results import read_results, table_digest
+from dytem_fast.storage.parts import part_ok
 from dytem_fast.store import run_sweep
 
 from test_store import Interrupt, interrupt_after
@@ -104,7 +105,7 @@ def test_in_process_interrupt_keeps_whole_lines_and_resume_is_bit_identical(tmp_
     parts = sorted(staging.glob("part-*.parquet"))
     assert len(parts) == 2 and not out.exists()
     plan = store.validate_manifest(json.loads((staging / store.MANIFEST).read_text()))
-    assert plan.kind == "continuation" and all(store.part_ok(p, plan, k) for k, p in enumerate(parts))
+    assert plan.kind == "continuation" and all(part_ok(p, plan, k) for k, p in enumerate(parts))
     s = run_sweep(path, threads=2, resume=True)
     assert s.skipped == 2 and s.computed == N_LINES - 2
     assert data_digest(out) == data_digest(uninterrupted[1])

@@ -14,6 +14,7 @@ from dytem_fast import store  # noqa: E402
 from dytem_fast.backends.dask import connect, parse_scheduler, task_threads  # noqa: E402
 from dytem_fast.errors import ValidationError  # noqa: E402
 from dytem_fast.results import read_results  # noqa: E402
+from dytem_fast.storage.parts import _read_checked  # noqa: E402
 from dytem_fast.store import run_sweep  # noqa: E402
 
 from test_store import TINY, Interrupt, interrupt_after, reference, same_rows, write_sweep  # noqa: E402
@@ -85,7 +86,7 @@ def test_a_task_carries_only_its_variants():
     each point keeps the kernel inputs of its variant."""
     import numpy as np
 
-    from dytem_fast.kernel.pack import Settings
+    from dytem_fast.options import Settings
     from dytem_fast.presets import ozguven1991
     from dytem_fast.sweeper import build_grid
 
@@ -227,7 +228,7 @@ def test_ctrl_c_of_a_local_cluster_sweep(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "--resume" in err
     parts = list(staging.glob("part-*.parquet"))
-    assert 2 <= len(parts) < 24 and all(store._read_checked(p) for p in parts)  # each passes its data checksum
+    assert 2 <= len(parts) < 24 and all(_read_checked(p) for p in parts)  # each passes its data checksum
 
 
 def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
@@ -281,4 +282,4 @@ def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err and "--resume" in err
     parts = list(staging.glob("part-*.parquet"))
-    assert len(parts) < 48 and all(store._read_checked(p) for p in parts)  # each passes its data checksum
+    assert len(parts) < 48 and all(_read_checked(p) for p in parts)  # each passes its data checksum

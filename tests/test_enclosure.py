@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 
 from dytem_fast.kernel import events as KE, layout as L, rhs as KR, step as KS
-from dytem_fast.kernel.pack import Settings, params_vector, table_arrays
+from dytem_fast.kernel.pack import params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.presets import ozguven1991
 

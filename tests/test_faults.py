@@ -27,6 +27,8 @@ from dytem_fast import store
 from dytem_fast.config import load_sweep
 from dytem_fast.errors import ValidationError
 from dytem_fast.results import META_KEY, read_results, to_table, write_atomic
+from dytem_fast.storage.layout import COMMON
+from dytem_fast.storage.parts import _read_checked
 from dytem_fast.store import run_sweep
 
 SMALL = textwrap.dedent("""
@@ -376,7 +378,7 @@ def test_a_part_whose_columns_differ_from_the_common_metadata_is_recomputed(base
     i = table.schema.get_field_index("df_pinion")
     forged = table.set_column(i, "df_pinion", table.column(i).cast(pa.float32()))
     write_atomic(with_metadata(forged.replace_schema_metadata(None), ident), part)
-    store._read_checked(part)  # its own checksums pass
+    _read_checked(part)  # its own checksums pass
     m = json.loads((staging / store.MANIFEST).read_text())
     m["parts"][part.name] = store._entry(part, CHUNK)  # and the manifest's
     (staging / store.MANIFEST).write_text(json.dumps(m))
@@ -399,7 +401,7 @@ def test_a_truncated_staged_part_is_recomputed(base, tmp_path):
 def test_a_damaged_common_metadata_of_a_dataset_is_found_and_repaired(base, tmp_path):
     out = tmp_path / "out.parquet"
     shutil.copytree(base["dataset"], out)
-    common = out / store.COMMON
+    common = out / COMMON
     data = bytearray(common.read_bytes())
     data[len(data) // 2] ^= 0x10
     common.write_bytes(bytes(data))
@@ -465,7 +467,7 @@ def test_bits_flipped_in_the_common_metadata_of_a_dataset(base, tmp_path, seed):
     for case in range(8):
         out = tmp_path / f"c{case}" / "out.parquet"
         shutil.copytree(base["dataset"], out)
-        flip_bit(out / store.COMMON, rng)
+        flip_bit(out / COMMON, rng)
         assert any("_common_metadata" in p for p in store.verify(out))
         s = run_sweep(base["spec"], out, resume=True, threads=1)
         assert s.computed == 0 and store.verify(out) == []
@@ -475,6 +477,6 @@ def test_bits_flipped_in_the_common_metadata_of_a_dataset(base, tmp_path, seed):
 def test_reading_a_dataset_with_a_damaged_common_metadata_is_an_error(base, tmp_path):
     out = tmp_path / "out.parquet"
     shutil.copytree(base["dataset"], out)
-    flip_bit(out / store.COMMON, random.Random(5))
+    flip_bit(out / COMMON, random.Random(5))
     with pytest.raises(ValidationError, match="_common_metadata"):
         read_results(out)

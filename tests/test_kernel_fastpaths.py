@@ -17,7 +17,8 @@ import pytest
 
 from dytem_fast.kernel import driver, layout as L, rhs, step
 from dytem_fast.kernel import step as KS  # the tableau's coefficients (A21, ..., E7)
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from kernel_point import Point
 
 

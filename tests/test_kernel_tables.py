@@ -184,7 +184,8 @@ def test_free_flight_clear_is_never_wrong(name, method, backlash):
     point in contact (drive or back side): random steps of random length near and far
     from both surfaces, 5 % to 90 % of them cleared (so the check is not vacuous; few for
     a backlash below the STE's swing, 1 um against 5.6 um for B: the band moves)."""
-    from dytem_fast.kernel.pack import Settings, params_vector
+    from dytem_fast.kernel.pack import params_vector
+    from dytem_fast.options import Settings
     from dytem_fast.presets import preset
 
     system = preset(name)
@@ -233,7 +234,8 @@ def test_free_flight_clear_is_never_wrong_for_any_state(name, model, zeta):
     cycles and a breakpoint segment [phi_lo, phi_hi] inside the step; with a heavily
     damped mesh (zeta 4) the damping term c delta' can outweigh k (delta - x_s), so both
     ends of the k and c ranges matter."""
-    from dytem_fast.kernel.pack import Settings, params_vector
+    from dytem_fast.kernel.pack import params_vector
+    from dytem_fast.options import Settings
     from dytem_fast.presets import preset
 
     system = preset(name).replace(backlash=2e-5)
@@ -277,7 +279,8 @@ def test_free_flight_clear_at_its_edge(zeta):
     range) with a constant deflection and rate, scanned across the edge where contact
     first appears: the enclosure must refuse every step that touches (drive or back
     side), whichever ends of the k and c ranges decide it, and clear some that do not."""
-    from dytem_fast.kernel.pack import Settings, params_vector
+    from dytem_fast.kernel.pack import params_vector
+    from dytem_fast.options import Settings
     from dytem_fast.presets import preset
 
     system = preset("ozguven1991-A").replace(backlash=2e-5, mesh_damping_ratio=zeta)

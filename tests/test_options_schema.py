@@ -84,9 +84,7 @@ def test_schema_history_columns_are_the_kernels():
 
 def test_options_of_other_modules_are_the_same_objects_or_values():
     from dytem_fast import continuation, runup, shooting
-    from dytem_fast.kernel import pack
 
-    assert pack.Settings is options.Settings
     assert continuation.DIRECTIONS == options.DIRECTIONS and runup.MARCHES == options.MARCHES
 
 

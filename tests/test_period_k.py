@@ -14,8 +14,9 @@ import pytest
 from dytem_fast import simulate
 from dytem_fast.continuation import continuation_sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel import layout as L
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast import shooting as S
 from dytem_fast.options import ShootingOptions
@@ -50,7 +51,7 @@ def test_k_period_map_multipliers_of_a_linear_system_are_exact(linear_a, k):
     pm = PeriodMap(p, table_arrays(s.mesh), st, red, k)
     u = np.zeros(red.n)
     g, _, status = pm(u)
-    assert status == K.OK
+    assert status == L.OK
     mu, mmax = floquet(pm.jacobian(u, g))
     ref = _linear_multipliers(s, rpm) ** k
     assert mu.size == ref.size == 10
@@ -84,10 +85,10 @@ def _dte_history(system, rpm, z0, n_settle, n_record):
     at 50 points per cycle; its Poincare points, one per mesh cycle)."""
     st = Settings(start="shooting")
     pm = PeriodMap(params_vector(system, rpm, st), table_arrays(system.mesh), st, None, 1)
-    hist = np.zeros((n_record * st.points_per_cycle, K.N_HIST))
+    hist = np.zeros((n_record * st.points_per_cycle, L.N_HIST))
     status, _ = pm.run(np.asarray(z0, float), n_settle, n_record, hist)
-    assert status == K.OK
-    dte = hist[:, K.H_DTE]
+    assert status == L.OK
+    dte = hist[:, L.H_DTE]
     return dte, dte[::st.points_per_cycle]
 
 
@@ -176,11 +177,11 @@ def test_fallback_march_sampling_leaves_its_reductions_bit_identical(presets):
     assert sampled.poincare == 40 and sampled.reduction_size > run.reduction_size
     st0, plain = pm._kernel(base, 30, 40)
     st1, full = pm._kernel(base, 30, 40, None, sampled.reduction_size)
-    assert st0 == st1 == K.OK
+    assert st0 == st1 == L.OK
     assert plain.tobytes() == full[:run.reduction_size].tobytes()
-    dte = full[run.reduction_size + K.PC_HEAD::K.PC_VALUES][:40]
+    dte = full[run.reduction_size + L.PC_HEAD::L.PC_VALUES][:40]
     assert full[run.reduction_size] == 40.0  # the sample count
-    assert np.all((dte >= plain[K.R_MIN_X]) & (dte <= plain[K.R_MAX_X]))
+    assert np.all((dte >= plain[L.R_MIN_X]) & (dte <= plain[L.R_MAX_X]))
 
 
 def test_march_response_uses_the_classifier(linear_a):
@@ -198,8 +199,8 @@ def test_march_response_uses_the_classifier(linear_a):
     assert S.classify_continued(pm, z, 1) == "period-1"
     sampled = S.march_settings(run, 1)
     st, red = pm._kernel(z, 0, 20, None, sampled.reduction_size)
-    assert S.march_response(red, sampled, st, p[K.P_FMESH]) == "period-1"
-    assert S.march_response(red, sampled, K.NON_FINITE, p[K.P_FMESH]) == "failed"
+    assert S.march_response(red, sampled, st, p[L.P_FMESH]) == "period-1"
+    assert S.march_response(red, sampled, L.NON_FINITE, p[L.P_FMESH]) == "failed"
     short = S.march_settings(Settings(start="shooting", record_cycles=3), 1)
     assert short.poincare == 0
-    assert S.march_response(red[:short.reduction_size], short, K.OK, p[K.P_FMESH]) == "unsettled"
+    assert S.march_response(red[:short.reduction_size], short, L.OK, p[L.P_FMESH]) == "unsettled"

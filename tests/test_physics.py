@@ -85,7 +85,7 @@ def test_static_equilibrium(presets, name, model, solver):
 
 # ============================================================ linear frequency response
 # 4000 rpm caught the table look-up extrapolating just below a period boundary (a spike
-# of +30 % of the dynamic mesh force at every cycle start; fixed in dopri5.lookup).
+# of +30 % of the dynamic mesh force at every cycle start; fixed in kernel.rhs.lookup).
 FRF_SPEEDS = [4000.0, 8000.0, 10650.0, 13000.0, 16000.0]
 
 

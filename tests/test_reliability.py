@@ -29,6 +29,7 @@ from dytem_fast.cli import app
 from dytem_fast.config import load_sweep
 from dytem_fast.errors import ValidationError, printable
 from dytem_fast.results import META_KEY, read_results
+from dytem_fast.storage.layout import MARKER
 from dytem_fast.store import run_sweep
 
 runner = CliRunner()
@@ -130,7 +131,7 @@ def test_the_package_removes_only_its_own_files(tmp_path):
     run_sweep(spec, threads=1, chunk_points=1, progress=progress, notify=notes.append)
     assert (staging / "notes.txt").read_text() == "mine"
     assert any("did not write" in n for n in notes)
-    assert sorted(p.name for p in staging.iterdir()) == [store.MARKER, "notes.txt"]
+    assert sorted(p.name for p in staging.iterdir()) == [MARKER, "notes.txt"]
 
 
 @pytest.mark.parametrize("out", ["/tmp/dytem-elsewhere-{pid}/photos.parquet", "../../x.parquet",
@@ -321,7 +322,7 @@ def test_large_per_point_work_needs_confirmation(tmp_path):
 def test_ctrl_c_inside_one_long_point_is_honoured_at_once(tmp_path):
     """One point of 1e5 mesh cycles (about 10 s): SIGINT half a second into it ends the
     run within a second, writes nothing of that point, keeps the parts before it."""
-    from dytem_fast.kernel.pack import Settings
+    from dytem_fast.options import Settings
     from dytem_fast.sweeper import build_grid, run_grid
 
     path = sweep_file(tmp_path, rpm="[9000.0, 9100.0]", settle=100_000)

@@ -14,8 +14,8 @@ from numba import njit
 from dytem_fast import response as R
 from dytem_fast import sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import MAX_ORDERS, Settings
+from dytem_fast.kernel import layout as L
+from dytem_fast.options import MAX_ORDERS, Settings
 from dytem_fast.mesh.table import MeshTable
 
 from test_physics import linear_solution
@@ -24,15 +24,15 @@ from test_physics import linear_solution
 def test_layout_keeps_order_sums_apart():
     """The Poincaré block is found from the array length alone: the order sums of the
     largest ``orders`` setting must stay below one PC_UNIT."""
-    assert 8 * MAX_ORDERS < K.PC_UNIT
+    assert 8 * MAX_ORDERS < L.PC_UNIT
     for orders in (0, 5, MAX_ORDERS):
         for poincare in (0, 4, 63, 64, 1000):
             s = Settings(orders=orders, poincare=poincare, record_cycles=max(poincare, 20))
-            extra = s.reduction_size - K.R_ORD0
-            assert extra % K.PC_UNIT == 8 * orders
-            assert (extra - 8 * orders) // K.PC_UNIT * K.PC_UNIT == s.poincare_block
+            extra = s.reduction_size - L.R_ORD0
+            assert extra % L.PC_UNIT == 8 * orders
+            assert (extra - 8 * orders) // L.PC_UNIT * L.PC_UNIT == s.poincare_block
             if poincare:
-                assert (s.poincare_block - K.PC_HEAD) // K.PC_VALUES >= poincare
+                assert (s.poincare_block - L.PC_HEAD) // L.PC_VALUES >= poincare
             else:
                 assert s.poincare_block == 0
 
@@ -188,7 +188,7 @@ def _duffing_poincare(gamma, m, settle=400, delta=0.3, omega=1.2, per_period=64)
                     atol=1e-12, t_eval=t_out)
     assert sol.status == 0
     at = np.arange(m) * per_period
-    samples = np.full((m, K.PC_VALUES), np.nan)
+    samples = np.full((m, L.PC_VALUES), np.nan)
     samples[:, 0], samples[:, 1] = sol.y[0, at], sol.y[1, at]
     return samples, float(np.ptp(sol.y[0])), omega / (2.0 * np.pi)
 
@@ -292,7 +292,7 @@ def test_unsettled_point_rings_down_with_the_modal_damping(presets):
     rings. The classifier calls the point unsettled, and its linear-prediction fit finds
     that mode: per mesh period the component decays by exp(-zeta w T) and turns by
     w T, i.e. rotation number frac(w / w_mesh)."""
-    from dytem_fast.kernel.pack import Settings
+    from dytem_fast.options import Settings
     from dytem_fast.modes import modal_damping
     from dytem_fast.sweeper import build_grid, run_grid
 
@@ -302,9 +302,9 @@ def test_unsettled_point_rings_down_with_the_modal_damping(presets):
     grid = build_grid(s, [rpm], settings=settings)
     red, status = run_grid(grid, threads=1)
     x = R.poincare_samples(red, settings)[0, :, 0]
-    dte_range = red[0, K.R_MAX_X] - red[0, K.R_MIN_X]
+    dte_range = red[0, L.R_MAX_X] - red[0, L.R_MIN_X]
     assert R.classify(R.poincare_samples(red, settings)[0], dte_range, grid.fmesh[0],
-                      status[0] == K.OK)[0] == "unsettled"
+                      status[0] == L.OK)[0] == "unsettled"
     _, radius, rho = R.prony(x / dte_range, 15)
     w, zeta = modal_damping(s)
     w_mesh = 2 * math.pi * s.mesh_frequency(rpm)

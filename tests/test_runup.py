@@ -12,8 +12,8 @@ import pytest
 
 from dytem_fast import sweep
 from dytem_fast.errors import ValidationError
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings
+from dytem_fast.kernel import layout as L
+from dytem_fast.options import Settings
 from dytem_fast.runup import run_one
 from dytem_fast.sweeper import build_grid
 
@@ -31,11 +31,11 @@ def test_each_speed_starts_from_the_end_state_of_the_one_before(presets):
     settings = Settings(**kw)
     grid = build_grid(s, rpm, settings=settings)
     first = np.empty(settings.reduction_size)
-    assert run_one(grid, 0, grid.y0(0).copy(), first) == K.OK
+    assert run_one(grid, 0, grid.y0(0).copy(), first) == L.OK
     second = np.empty(settings.reduction_size)
-    run_one(grid, 1, first[K.R_Y_END:K.R_Y_END + 12].copy(), second)
+    run_one(grid, 1, first[L.R_Y_END:L.R_Y_END + 12].copy(), second)
     fresh = sweep(s, [7650.0], threads=1, **kw)
-    assert df["max_mesh_force"].iloc[1] == pytest.approx(second[K.R_MAX_W], rel=0, abs=0)
+    assert df["max_mesh_force"].iloc[1] == pytest.approx(second[L.R_MAX_W], rel=0, abs=0)
     assert df["max_mesh_force"].iloc[1] != fresh["max_mesh_force"].iloc[0]
     two = sweep(s, rpm, march="both", threads=2, **kw)
     for col in ("df_pinion", "max_mesh_force", "dte_pp"):

@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.presets import ozguven1991
 from dytem_fast.sweeper import build_grid
 from dytem_fast.system import field_unit

@@ -12,7 +12,8 @@ import pytest
 from dytem_fast import simulate, sweep
 from dytem_fast.errors import ValidationError
 from dytem_fast.kernel import layout as L, output as KO
-from dytem_fast.kernel.pack import Settings, order_amplitudes as kernel_amplitudes, order_columns
+from dytem_fast.kernel.pack import order_amplitudes as kernel_amplitudes, order_columns
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
 from dytem_fast.modes import natural_frequencies
 from dytem_fast.spectra import order_amplitudes, response_orders, spectrum

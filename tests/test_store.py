@@ -25,6 +25,8 @@ from dytem_fast.config import load_sweep
 from dytem_fast.errors import ValidationError
 from dytem_fast.results import read_metadata, read_results
 from dytem_fast import store
+from dytem_fast.storage.layout import COMMON, MAX_PARTS
+from dytem_fast.storage.parts import grid_of, part_ok
 from dytem_fast.store import ConfirmationRequired, run_sweep
 from dytem_fast.sweeper import results_frame, run_grid
 
@@ -56,7 +58,7 @@ def write_sweep(folder: Path, settle: int = 5, name: str = "tiny", template: str
 def reference(path: Path) -> pd.DataFrame:
     """One unchunked run of the whole grid, with the grid row number as `point`."""
     spec = load_sweep(path)
-    grid = store.grid_of(spec)
+    grid = grid_of(spec)
     red, status = run_grid(grid, threads=2)
     df = results_frame(grid, red, status)
     df.insert(0, "point", np.arange(grid.size, dtype=np.int64))
@@ -103,7 +105,7 @@ def test_dataset_layout_reads_as_one_table(tiny):
     ref = reference(tiny)
     same_rows(read_results(s.path), ref)
     # the package metadata once, in _common_metadata; every part only what identifies it
-    common = json.loads(pq.read_schema(s.path / store.COMMON).metadata[b"dytem_fast"])
+    common = json.loads(pq.read_schema(s.path / COMMON).metadata[b"dytem_fast"])
     assert common["sweep"] == tiny.read_text() and common["units"]["point"] == "-"
     assert read_metadata(s.path)["sweep"] == tiny.read_text()
     for i, p in enumerate(parts):
@@ -177,8 +179,8 @@ def test_broken_parts_are_detected_and_recomputed(tiny):
     os.unlink(parts[2])
     (staging / f".{parts[3].name}.x1y2.tmp").write_bytes(b"PAR1 junk")  # a killed writer's temp
     plan = store.Plan(24, 4, json.loads((staging / "_manifest.json").read_text())["content_hash"])
-    assert not store.part_ok(parts[1], plan, 1) and store.part_ok(parts[0], plan, 0)
-    assert not store.part_ok(parts[0], plan, 1)  # wrong chunk index
+    assert not part_ok(parts[1], plan, 1) and part_ok(parts[0], plan, 0)
+    assert not part_ok(parts[0], plan, 1)  # wrong chunk index
     s = run_sweep(tiny, threads=1, resume=True)
     assert s.computed == 6 - len(parts) + 2
     same_rows(read_results(out), reference(tiny))
@@ -228,9 +230,9 @@ def test_a_system_file_change_changes_the_hash(tmp_path):
     (tmp_path / "sys.toml").write_text('preset = "ozguven1991-C"\nbearing_damping = 100.0\n')
     sweep = TINY.replace('system = "ozguven1991-C"', 'system = "sys.toml"')
     path = write_sweep(tmp_path, template=sweep)
-    h1 = store.content_hash(path.read_text(), store.grid_of(load_sweep(path)))
+    h1 = store.content_hash(path.read_text(), grid_of(load_sweep(path)))
     (tmp_path / "sys.toml").write_text('preset = "ozguven1991-C"\nbearing_damping = 200.0\n')
-    h2 = store.content_hash(path.read_text(), store.grid_of(load_sweep(path)))
+    h2 = store.content_hash(path.read_text(), grid_of(load_sweep(path)))
     assert h1 != h2
 
 
@@ -284,7 +286,7 @@ def test_estimate_is_in_the_right_range(tmp_path):
     spec = load_sweep(path)
     est = store.estimate(spec, cores=1)
     t0 = time.perf_counter()
-    run_grid(store.grid_of(spec), threads=1)
+    run_grid(grid_of(spec), threads=1)
     wall = time.perf_counter() - t0
     # the estimate is for planning (it is printed before a long run): within a factor 8,
     # wide enough for a loaded CI machine, narrow enough to catch a wrong cost model
@@ -323,7 +325,7 @@ def test_sigint_leaves_complete_parts_and_resume_finishes(tmp_path):
     plan = store.Plan(96, 4, manifest["content_hash"])
     parts = sorted(staging.glob("part-*.parquet"))
     assert 2 <= len(parts) < 24, "the sweep ended before the signal"
-    assert all(store.part_ok(p, plan, int(p.name[5:11])) for p in parts)
+    assert all(part_ok(p, plan, int(p.name[5:11])) for p in parts)
     assert not list(staging.glob(".*.tmp"))
     res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=120)
     assert res.returncode == 0, res.stderr
@@ -405,5 +407,5 @@ def test_cluster_chunking_follows_the_cluster_and_the_task_time():
     assert cp(10 ** 6, 16, 2.3e-3, threads_per_task=4) == math.ceil(4 * 5.0 / 2.3e-3)
     assert cp(24, 2, 2e-3) == 6  # small sweeps: two tasks per slot
     assert cp(2 * 10 ** 7, 3200, 1e-4, max_parts=1000) == 20_000  # the cap on parts
-    assert math.ceil(10 ** 7 / cp(10 ** 7, 10 ** 5, 2.3e-3)) <= store.MAX_PARTS
+    assert math.ceil(10 ** 7 / cp(10 ** 7, 10 ** 5, 2.3e-3)) <= MAX_PARTS
     assert cp(5, 64, 1.0) == 1

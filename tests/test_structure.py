@@ -1,6 +1,7 @@
 """The package's shape, read from its source (issue 13): imports go down the layer map,
 no import circle of any length, ``config`` and ``dytem --version`` import no numba, no
-module over 500 lines and no function over 80 lines.
+module over 500 lines and no function over 80 lines, and no module that imports a name it
+does not use (a re-export shim: callers import a name from the module that defines it).
 
 Imports are read with :mod:`ast` from every ``dytem_fast`` file, those inside functions
 (the lazy ones) included, relative imports resolved; an edge goes to the module named
@@ -74,7 +75,26 @@ MAX_STEPPING_LOOP_LINES = 170
 #: ("long function: kernel.output.record", "circle: a -> b", "upward: a -> b"). Empty:
 #: the package meets every rule. A listed violation that no longer occurs fails the test
 #: too (it names the stale line), so the list can only shrink.
-KNOWN_VIOLATIONS: set[str] = set()
+KNOWN_VIOLATIONS: set[str] = {
+    # names imported only to be read from there, in modules of other parts of issue 13
+    "re-export: arclength.BRANCH_END_KINDS", "re-export: arclength.COMPLEX_TOL",
+    "re-export: arclength.interpolate_crossing",
+    "re-export: cli.EXIT_BUG", "re-export: cli.EXIT_OK",
+    "re-export: config.GEAR_DEFINED", "re-export: config.MESH_KINDS",
+    "re-export: config.SYSTEM_TABLES", "re-export: config.gear_system_fields",
+    "re-export: config.load_mesh", "re-export: config.load_mesh_and_system",
+    "re-export: config.system_from_mapping",
+    "re-export: continuation.DIRECTIONS", "re-export: continuation.COEXIST_TOLERANCE",
+    "re-export: continuation.END_POINTS", "re-export: continuation.END_REFINE",
+    "re-export: continuation.JUMP_AMPLITUDE", "re-export: continuation.JUMP_CONTRAST",
+    "re-export: continuation.JUMP_TOLERANCE",
+    "re-export: plots._common.GRID_COLUMNS",
+    "re-export: schema.N_RED", "re-export: schema.PC_HEAD", "re-export: schema.PC_UNIT",
+    "re-export: schema.PC_VALUES",
+    "re-export: sweeper.GRID_UNITS", "re-export: sweeper.ISO_UNITS",
+    "re-export: sweeper.LIST_COLUMNS", "re-export: sweeper.RESPONSE_UNITS",
+    "re-export: sweeper.column_units", "re-export: sweeper.results_frame",
+}
 
 
 # --------------------------------------------------------------------------- reading
@@ -289,6 +309,29 @@ def length_violations(known: dict) -> dict[str, str]:
     return found
 
 
+def unused_imports(name: str, path: Path) -> list[tuple[str, int]]:
+    """(name, line) of every name a module imports at its top level and never reads: a
+    re-export (the shims of issue 13: ``kernel/dopri5.py``, the ``noqa: F401`` blocks of
+    ``kernel/pack.py`` and ``store.py``) or a dead import. A package's ``__init__`` is
+    its public face and may name what its modules define."""
+    if path.name == "__init__.py":
+        return []
+    tree = ast.parse(path.read_text(), str(path))
+    bound = {}
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+            bound.update({a.asname or a.name: node.lineno for a in node.names if a.name != "*"})
+        elif isinstance(node, ast.Import):
+            bound.update({(a.asname or a.name).split(".")[0]: node.lineno for a in node.names})
+    read = {node.id for node in ast.walk(tree) if isinstance(node, ast.Name)}
+    return [(n, line) for n, line in bound.items() if n not in read]
+
+
+def reexport_violations(known: dict) -> dict[str, str]:
+    return {f"re-export: {name}.{n}": f"{module_path(name)}:{line} imports {n} and never uses it"
+            for name, path in known.items() for n, line in unused_imports(name, path)}
+
+
 def _check(rule: str, found: dict[str, str]) -> None:
     """Fail on a violation not in KNOWN_VIOLATIONS and on a listed one that is gone."""
     known = {k for k in KNOWN_VIOLATIONS if k.startswith(rule)}
@@ -323,6 +366,11 @@ def test_no_long_module_or_function():
     found = length_violations(module_names(PACKAGE_DIR))
     _check("long module:", {k: v for k, v in found.items() if k.startswith("long module:")})
     _check("long function:", {k: v for k, v in found.items() if k.startswith("long function:")})
+
+
+def test_no_module_reexports_names_it_does_not_use():
+    assert not (PACKAGE_DIR / "kernel" / "dopri5.py").exists(), "the kernel facade is back"
+    _check("re-export:", reexport_violations(module_names(PACKAGE_DIR)))
 
 
 def _imports_numba(code: str) -> bool:
@@ -419,3 +467,13 @@ def test_function_length_skips_the_docstring(tmp_path):
                                       + textwrap.indent(body, "    ") + "\n"})
     [(qual, line, lines)] = long_functions("m", pkg / "m.py")
     assert (qual, line, lines) == ("m.C.f", 2, MAX_FUNCTION_LINES + 1)
+
+
+def test_unused_imports_are_found_outside_package_inits(tmp_path):
+    pkg = _package(tmp_path, {
+        "__init__.py": "from .a import f\n",
+        "a.py": "from __future__ import annotations\nimport os\nfrom math import pi, tau  # noqa: F401\n"
+                "from typing import Any\n\ndef f(x: Any):\n    return os.sep, pi\n",
+    })
+    assert unused_imports("a", pkg / "a.py") == [("tau", 3)]
+    assert unused_imports("__init__", pkg / "__init__.py") == []

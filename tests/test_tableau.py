@@ -19,7 +19,8 @@ from scipy.linalg import expm
 from dytem_fast import simulate
 from dytem_fast.kernel import rhs as KR, step as KS
 from dytem_fast.kernel import tableau
-from dytem_fast.kernel.pack import Settings, params_vector, table_arrays
+from dytem_fast.kernel.pack import params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.mesh.table import MeshTable
 
 T = tableau.as_arrays()

@@ -22,8 +22,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dytem_fast.arclength import arclength_continuation, solutions_at
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel import layout as L
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.periodmap import PeriodMap, floquet, reduction
 
 UNSTABLE, STABLE = 6000.0, 6600.0
@@ -129,7 +130,7 @@ def test_multipliers_equal_an_independent_scipy_monodromy(presets, Ref, high_bra
     red = reduction(p, initial_state(a, st))
     pm = PeriodMap(p, table_arrays(a.mesh), st, red, 1)
     g, _, status = pm(u)
-    assert status == K.OK
+    assert status == L.OK
     mu_pkg, max_pkg = floquet(pm.jacobian(u, g))
     mu_ref, max_ref = _scipy_multipliers(Ref(a, rpm), red, u)
     assert abs(max_pkg - max_ref) < 1e-4
@@ -162,16 +163,16 @@ def test_between_5900_and_6450_rpm_the_high_response_is_not_periodic(presets, hi
     pm = PeriodMap(p, table_arrays(a.mesh), st, red, 1)
     z = red.state(sols[-1].u + 1e-3 / np.sqrt(red.n))
     status, out = pm.run(z, 1500, 1)
-    assert status == K.OK
+    assert status == L.OK
     pts = []
     w_max = 0.0
-    z = out[K.R_Y_END:K.R_Y_END + 12].copy()
+    z = out[L.R_Y_END:L.R_Y_END + 12].copy()
     for _ in range(200):
         status, out = pm.run(z, 0, 1)
-        assert status == K.OK
-        z = out[K.R_Y_END:K.R_Y_END + 12].copy()
+        assert status == L.OK
+        z = out[L.R_Y_END:L.R_Y_END + 12].copy()
         pts.append(red.coords(z))
-        w_max = max(w_max, out[K.R_MAX_W])
+        w_max = max(w_max, out[L.R_MAX_W])
     pts = np.array(pts)
     spread = np.linalg.norm(pts - pts.mean(axis=0), axis=1).max()
     # the points spread far beyond the integration noise of a point (~1e-8): not the orbit

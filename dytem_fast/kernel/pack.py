@@ -17,13 +17,9 @@ import numpy as np
 from ..errors import ValidationError
 from ..mesh.table import MeshTable
 from ..system import GearSystem
+from ..options import QS_BEARING_RATIO, SETTLED_TOLERANCE, Settings
+from ..schema import METHODS, MODELS
 from . import layout as L  # the kernel's codes and offsets by name (imports no numba)
-# moved to dytem_fast.schema and dytem_fast.options; kept for callers until issue 13 lands
-from ..options import (MAX_ORDERS, MAX_PERIOD, MAX_POINCARE, MAX_RECORD_POINTS,  # noqa: F401
-                       MAX_STEPS_LIMIT, QS_BEARING_RATIO, SETTINGS_MAX, SETTLED_TOLERANCE,
-                       Settings)
-from ..schema import (METHODS, METRIC_DOC, METRIC_UNITS, MODELS, SOLVERS, STARTS,  # noqa: F401
-                      STATUS_MESSAGES, STATUS_NAMES)
 
 
 def check_rpm(rpm) -> float:
@@ -52,7 +48,7 @@ def check_quasi_static(system: GearSystem, rpm_max: float, settings: Settings) -
 
 
 def params_vector(system: GearSystem, rpm: float, settings: Settings) -> np.ndarray:
-    """The kernel's parameter vector (layout ``dopri5.P_*``), SI units."""
+    """The kernel's parameter vector (layout ``layout.P_*``), SI units."""
     s = system
     p = np.zeros(L.N_PARAMS)
     p[L.P_ID], p[L.P_I1], p[L.P_I2], p[L.P_IL] = (s.inertia_drive, s.inertia_pinion,
