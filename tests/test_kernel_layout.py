@@ -3,12 +3,11 @@ types, and the cache-stamp rule that keeps Numba's cache coherent across its mod
 
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
 from dytem_fast import simulate, sweep
-from dytem_fast.kernel import blocks, driver, jit, layout as L
+from dytem_fast.kernel import blocks, driver, jit, layout as L, rhs
 
 
 def test_every_slot_has_one_name():
@@ -45,11 +44,34 @@ def test_one_signature_per_entry(presets):
     assert len(specs) == len(set(specs))  # one compile per specialisation
 
 
-def test_cache_stamps_follow_the_newest_module(tmp_path):
-    for i, name in enumerate(jit.KERNEL_FILES):
+def test_cache_stamp_is_one_digest_of_every_kernel_module(tmp_path):
+    """An edit of any kernel module changes the stamp every cached kernel function is
+    checked against (numba's own stamp hashes only the defining file: a cached driver
+    would keep an edited rhs.py's old code inlined)."""
+    for name in jit.KERNEL_FILES:
+        (tmp_path / name).write_text(f"# {name}\n")
+    before = jit.kernel_digest(tmp_path)
+    assert jit.kernel_digest(tmp_path) == before
+    for name in jit.KERNEL_FILES:
         f = tmp_path / name
-        f.write_text("")
-        os.utime(f, ns=(10**18 + i, 10**18 + i))
-    jit.sync_cache_stamps(tmp_path)
-    stamps = {(tmp_path / n).stat().st_mtime_ns for n in jit.KERNEL_FILES}
-    assert stamps == {10**18 + len(jit.KERNEL_FILES) - 1}
+        text = f.read_text()
+        f.write_text(text + "x = 1\n")
+        assert jit.kernel_digest(tmp_path) != before, name
+        f.write_text(text)
+        assert jit.kernel_digest(tmp_path) == before, name
+
+
+def test_kernel_functions_are_cached_by_the_kernel_locator():
+    from numba.core.caching import CacheImpl
+
+    assert jit.install_locators()
+    assert jit.install_locators()  # idempotent: installed once
+    kernel_locators = [c for c in CacheImpl._locator_classes if c.__name__.startswith("Kernel")]
+    assert len(kernel_locators) == 3
+    for fn in (driver.march, driver.run_point_as, blocks.run_block_dytem_ste, rhs.rhs):
+        locator = fn._cache._impl.locator
+        assert type(locator).__name__.startswith("Kernel"), fn
+        assert locator.get_source_stamp() == ("dytem_fast.kernel", jit.kernel_digest())
+    # a function outside the kernel keeps numba's own locator
+    assert CacheImpl._locator_classes[0].from_function(test_kernel_functions_are_cached_by_the_kernel_locator,
+                                                       __file__) is None

@@ -1,16 +1,20 @@
 """The kernel's compile options, and the rule that keeps Numba's on-disk cache coherent
 across the kernel's modules.
 
-Numba keys a cached function on the modification time of the file that defines it, not
-on the files of the functions it calls (NUMERICS.md): an edit of ``rhs.py`` alone
-would leave the cached driver in ``driver.py`` running the old right-hand side. So,
-before any kernel function is compiled or loaded from the cache, every kernel module is
-given the newest modification time among them (:func:`sync_cache_stamps`): an edit of one
-invalidates the cache of all, as when they were one file.
+Numba keys a cached function on the file that defines it (numba 0.68: a SHA-256 of that
+file's text; older releases: its modification time and size), not on the files of the
+functions it calls and inlines (NUMERICS.md): an edit of ``rhs.py`` alone would leave the
+cached driver in ``driver.py`` running the old right-hand side, in a developer's tree or
+after an in-place upgrade. So every kernel function is cached by :class:`KernelLocator`s,
+whose source stamp is one digest of all the kernel's modules (:func:`kernel_digest`): an
+edit of any one invalidates the cache of all, as when they were one file. Nothing is
+written to the source files.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 from pathlib import Path
 
@@ -41,22 +45,61 @@ if BOUNDSCHECK:
 #: freezes module-level constants such as the layouts and the tableau)
 KERNEL_FILES = ("jit.py", "layout.py", "tableau.py", "rhs.py", "step.py", "output.py",
                 "events.py", "driver.py", "blocks.py")
+_FOLDER = Path(__file__).resolve().parent
 
 
-def sync_cache_stamps(folder: Path = Path(__file__).resolve().parent) -> None:
-    """Give every module of :data:`KERNEL_FILES` the newest modification time among them, so
-    that Numba's cache of each is invalidated by an edit of any (see the module
-    docstring). Nothing to do in a clean install; a read-only install is left as it is
-    (its files do not change)."""
-    files = [folder / name for name in KERNEL_FILES]
+@functools.lru_cache(maxsize=None)
+def _digest(folder: Path, stats: tuple) -> str:
+    h = hashlib.sha256()
+    for name in KERNEL_FILES:
+        h.update(name.encode() + b"\0" + (folder / name).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def kernel_digest(folder: Path = _FOLDER) -> str:
+    """SHA-256 of the text of every module of :data:`KERNEL_FILES` in ``folder`` (re-read
+    when a file's modification time or size changes, as numba re-hashes its own)."""
+    stats = tuple((st.st_mtime_ns, st.st_size)
+                  for st in ((folder / name).stat() for name in KERNEL_FILES))
+    return _digest(folder, stats)
+
+
+def _kernel_locator(base):
+    """``base`` (one of numba's source-file locators) with the kernel digest as its
+    source stamp, for the functions defined in this folder only."""
+
+    class KernelLocator(base):
+        def get_source_stamp(self):
+            try:
+                return "dytem_fast.kernel", kernel_digest()
+            except OSError:  # a kernel module unreadable: numba's stamp of this file alone
+                return super().get_source_stamp()
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if Path(py_file).resolve().parent != _FOLDER:
+                return None
+            return super().from_function(py_func, py_file)
+
+    KernelLocator.__name__ = KernelLocator.__qualname__ = f"Kernel{base.__name__}"
+    return KernelLocator
+
+
+def install_locators() -> bool:
+    """Put the kernel's locators ahead of numba's own (same order: NUMBA_CACHE_DIR, the
+    in-tree __pycache__, the user-wide cache), once; False where this numba has no
+    such hook (then its own stamps apply)."""
     try:
-        stamps = [f.stat().st_mtime_ns for f in files]
-        newest = max(stamps)
-        for f, st in zip(files, stamps):
-            if st != newest:
-                os.utime(f, ns=(newest, newest))
-    except OSError:
-        pass
+        from numba.core import caching
+        impl, bases = caching.CacheImpl, (caching.UserProvidedCacheLocator,
+                                          caching.InTreeCacheLocator,
+                                          caching.UserWideCacheLocator)
+        classes = impl._locator_classes
+    except (ImportError, AttributeError):
+        return False
+    if not any(getattr(c, "__name__", "").startswith("Kernel") for c in classes):
+        classes[0:0] = [_kernel_locator(b) for b in bases]
+    return True
 
 
-sync_cache_stamps()
+install_locators()
