@@ -27,8 +27,10 @@ from .errors import ValidationError
 from .modes import natural_frequencies
 from .kernel import layout as L
 from .kernel.blocks import run_block
+from .kernel.layout import GridTables
 from .kernel.pack import (check_quasi_static, check_rpm, initial_state, metrics_from_reductions,
-                          order_amplitudes, params_vector, static_maxima, table_arrays)
+                          order_amplitudes, params_vector, run_controls, static_maxima,
+                          table_arrays)
 from .options import Settings
 from .schema import METHODS, MODELS
 from .system import OVERRIDES, GearSystem, field_unit
@@ -383,15 +385,15 @@ def run_grid(grid: Grid, points: np.ndarray | None = None, *, threads: int | Non
         blocks = [b[wanted[b]] for b in blocks]
         blocks = [b for b in blocks if b.size]
     total = int(sum(b.size for b in blocks))
-    args = (grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id, *grid.tables,
-            s.settle_cycles, s.record_cycles,
-            s.points_per_cycle, int(s.solver == "fixed"), s.substeps, s.rtol, s.atol,
-            s.max_step, s.step_budget, int(s.locate_switches), int(s.breakpoints))
+    tables = GridTables(grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id,
+                        *grid.tables)
+    controls = run_controls(s)
 
     def work(block):
         if stop is not None and stop.is_set():
             return 0
-        run_block(block, *args, red, status, L.NO_STOP if stop_flag is None else stop_flag)
+        run_block(block, tables, controls, red, status,
+                  L.NO_STOP if stop_flag is None else stop_flag)
         return block.size
 
     done = 0

@@ -15,6 +15,8 @@ compiles nothing. The jitted modules freeze the integer constants at compile tim
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 # ---------------------------------------------------------------------- status codes
@@ -109,3 +111,50 @@ def reductions(red: np.ndarray) -> np.ndarray:
     red = np.asarray(red, dtype=np.float64)
     fixed = np.ascontiguousarray(red[..., :N_RED])
     return fixed.view(REDUCTION_DTYPE)[..., 0]
+
+
+# ------------------------------------------------------------- the block driver's inputs
+class GridTables(NamedTuple):
+    """The kernel inputs of a grid's points, as the block driver (blocks.py) reads them:
+    point i is system variant ``variant[i]`` at mesh frequency ``fmesh[i]``; a variant
+    has a parameter row, an initial state and a mesh table; the mesh tables are
+    concatenated (``*_all``), table t's samples at ``[tab_off[t], tab_off[t] + tab_n[t])``,
+    its breakpoints and engagement curves likewise. Passed to the jitted drivers as one
+    tuple (Numba types a NamedTuple by its fields)."""
+
+    variant: np.ndarray  #: (n,) int64: the point's variant
+    fmesh: np.ndarray  #: (n,) mesh frequency of the point (Hz)
+    vparams: np.ndarray  #: (nv, N_PARAMS) parameter rows (P_FMESH replaced per point)
+    vy0s: np.ndarray  #: (nv, 12) initial states
+    vtable_id: np.ndarray  #: (nv,) int64: the variant's mesh table
+    km_all: np.ndarray  #: mesh stiffness samples of every table (N/m)
+    xs_all: np.ndarray  #: loaded static transmission error samples of every table (m)
+    tab_off: np.ndarray  #: (nt,) int64: first sample of each table
+    tab_n: np.ndarray  #: (nt,) int64: samples of each table
+    periods: np.ndarray  #: (nt,) table period (mesh cycles)
+    interps: np.ndarray  #: (nt,) int64: 0 linear, 1 previous-sample
+    bp_all: np.ndarray  #: breakpoints of every table (mesh cycles)
+    bp_off: np.ndarray  #: (nt,) int64: first breakpoint of each table
+    bp_n: np.ndarray  #: (nt,) int64: breakpoints of each table
+    eng_all: np.ndarray  #: (3, m) load share, pinion and gear root stress per unit load
+    eng_off: np.ndarray  #: (nt,) int64: first engagement sample of each table
+    eng_n: np.ndarray  #: (nt,) int64: engagement samples of each table
+    eps_all: np.ndarray  #: (nt,) contact ratio of each table
+
+
+class RunControls(NamedTuple):
+    """The run settings every point of a block shares (``pack.run_controls`` builds them
+    from a Settings): windows, output density, solver and its tolerances, the step cap
+    in mesh cycles, the step budget and the discontinuity handling."""
+
+    n_settle: int  #: settling cycles
+    n_record: int  #: recording cycles
+    ppc: int  #: output points per mesh cycle
+    fixed: int  #: 1 fixed-step solver, 0 adaptive
+    substeps: int  #: fixed steps per output interval
+    rtol: float
+    atol: float
+    hmax_cycles: float  #: largest step (mesh cycles)
+    max_steps: int  #: attempted-step budget of a point
+    locate: int  #: 1 locate contact switches inside a step
+    use_bp: int  #: 1 end steps on the mesh table's breakpoints

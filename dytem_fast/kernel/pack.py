@@ -129,6 +129,15 @@ class PointTables(NamedTuple):
         return (self.share, self.s1, self.s2, self.eps, ext)
 
 
+def run_controls(settings: Settings) -> L.RunControls:
+    """The run settings as the block driver takes them (kernel/blocks.py): the step cap
+    in mesh cycles (each point divides it by its own mesh frequency)."""
+    s = settings
+    return L.RunControls(s.settle_cycles, s.record_cycles, s.points_per_cycle,
+                         int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, s.max_step,
+                         s.step_budget, int(s.locate_switches), int(s.breakpoints))
+
+
 def table_arrays(mesh: MeshTable) -> PointTables:
     """(km, xs, period, interp code, breakpoints, share, sigma1, sigma2, eps) for the kernel."""
     return PointTables(mesh.mesh_stiffness, mesh.static_te, float(mesh.period),
