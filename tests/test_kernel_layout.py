@@ -75,3 +75,30 @@ def test_kernel_functions_are_cached_by_the_kernel_locator():
     # a function outside the kernel keeps numba's own locator
     assert CacheImpl._locator_classes[0].from_function(test_kernel_functions_are_cached_by_the_kernel_locator,
                                                        __file__) is None
+
+
+def test_block_driver_reads_its_inputs_by_name(presets):
+    """run_block takes the grid's tables and the run settings as two named tuples: a
+    sweep's rows equal those of the block driver called with them directly, and inputs
+    of other integer widths or writable tables reach the same compiled driver (the
+    entry casts them to the one set of types)."""
+    from dytem_fast.kernel.pack import run_controls
+    from dytem_fast.options import Settings
+    from dytem_fast.sweeper import build_grid, run_grid
+
+    s = Settings(settle_cycles=2, record_cycles=2)
+    grid = build_grid({"A": presets["A"], "C": presets["C"]}, [7000.0, 9500.0], settings=s)
+    ref, ref_status = run_grid(grid, threads=1)
+    tables = L.GridTables(grid.variant, grid.fmesh, grid.vparams, grid.vy0s, grid.vtable_id,
+                          *grid.tables)
+    controls = run_controls(s)
+    assert controls.hmax_cycles == s.max_step and controls.n_record == 2
+    assert tables.km_all.flags.writeable
+    odd = controls._replace(n_settle=np.int32(2), ppc=np.int16(s.points_per_cycle),
+                            rtol=np.float64(s.rtol))
+    for c in (controls, odd):
+        red = np.full((grid.size, s.reduction_size), np.nan)
+        status = np.full(grid.size, -1, dtype=np.int64)
+        blocks.run_block(np.arange(grid.size)[::-1].copy(), tables, c, red, status, L.NO_STOP)
+        assert np.array_equal(status, ref_status) and np.array_equal(red, ref, equal_nan=True)
+    assert len(blocks.run_block_dytem_ste.signatures) == 1
