@@ -9,7 +9,7 @@ benchmark time, with the system C compiler (``cc`` or ``$CC``), twice: ``-O3`` a
 ``-O3 -march=native`` (the C code uses no ``fmax``: on some Intel hosts ``-march=native``
 makes glibc's ``fmax`` slow through AVX-SSE transitions). Without a compiler the
 benchmark reports that it was skipped. It is called through ctypes, so only the
-integration is timed, as for the kernel (``dopri5.run_point`` called directly, with the
+integration is timed, as for the kernel (``kernel.driver.run_point`` called directly, with the
 same arrays ``simulate`` would pass; no Python set-up, no history).
 
 1. Cost per right-hand-side evaluation: the kernel with ``breakpoints=False,
@@ -51,8 +51,9 @@ import numpy as np
 
 import _common as C
 from bench_scipy import PARAM_ORDER, constants, steady_state
-from dytem_fast.kernel import dopri5 as K
-from dytem_fast.kernel.pack import Settings, initial_state, params_vector, table_arrays
+from dytem_fast.kernel import driver, layout as L
+from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+from dytem_fast.options import Settings
 from dytem_fast.presets import ozguven1991
 
 SOURCE = Path(__file__).resolve().parent / "native" / "dopri5.c"
@@ -118,7 +119,7 @@ class NativePoint:
 
 
 class KernelPoint:
-    """The same point for the kernel: ``dopri5.run_point`` with simulate()'s arrays."""
+    """The same point for the kernel: ``kernel.driver.run_point`` with simulate()'s arrays."""
 
     def __init__(self, system, rpm, settle, record, ppc=50, *, breakpoints=True,
                  locate=True, model="dytem"):
@@ -129,21 +130,21 @@ class KernelPoint:
         self.tab = table_arrays(system.mesh)
         self.st = st
         self.w0 = system.static_load
-        self.red = np.zeros(K.N_RED)
-        self.hist = np.zeros((0, K.N_HIST))
+        self.red = np.zeros(L.N_RED)
+        self.hist = np.zeros((0, L.N_HIST))
 
     def run(self, entry=None) -> dict:
-        """The run by ``dopri5.run_point``, or by ``entry`` (a what-if build's)."""
+        """The run by ``kernel.driver.run_point``, or by ``entry`` (a what-if build's)."""
         st = self.st
         km, xs, period, interp, bps, share, s1, s2, eps = self.tab
-        status = (entry or K.run_point)(self.p, km, xs, period, interp, bps, share, s1, s2, eps, self.y0,
+        status = (entry or driver.run_point)(self.p, km, xs, period, interp, bps, share, s1, s2, eps, self.y0,
                              st.settle_cycles, st.record_cycles, st.points_per_cycle, 0,
-                             st.substeps, st.rtol, st.atol, st.max_step / self.p[K.P_FMESH],
+                             st.substeps, st.rtol, st.atol, st.max_step / self.p[L.P_FMESH],
                              st.step_budget, int(st.locate_switches), int(st.breakpoints),
-                             self.red, self.hist, K.NO_STOP)
+                             self.red, self.hist, L.NO_STOP)
         r = self.red
-        return dict(status=status, nfev=int(r[K.R_NFEV]), steps=int(r[K.R_STEPS]),
-                    rejected=int(r[K.R_REJECTED]), max_w=r[K.R_MAX_W], min_w=r[K.R_MIN_W],
+        return dict(status=status, nfev=int(r[L.R_NFEV]), steps=int(r[L.R_STEPS]),
+                    rejected=int(r[L.R_REJECTED]), max_w=r[L.R_MAX_W], min_w=r[L.R_MIN_W],
                     red=r.copy())
 
 
@@ -258,7 +259,7 @@ def enclosure_profile(dll, rows: list[dict], settle, record, repeat, min_time) -
                 out.append({
                     "point": row["point"], "C ms": 1e3 * best["C"],
                     "kernel ms": 1e3 * best["kernel"], "kernel / C": best["kernel"] / best["C"],
-                    "free flight %": 100 * red[K.R_N_SEP] / red[K.R_N],
+                    "free flight %": 100 * red[L.R_N_SEP] / red[L.R_N],
                     "enclosure off ms": 1e3 * best["off"],
                     "enclosure share %": 100 * (1 - best["off"] / best["kernel"]),
                     "enclosure off / C": best["off"] / best["C"],

@@ -15,18 +15,14 @@ import numpy as np
 import pandas as pd
 
 from .interrupt import interruptible
-from .kernel import dopri5 as kernel
-from .kernel.pack import (check_quasi_static, check_rpm, order_amplitudes,
+from .kernel import driver, layout as L
+from .kernel.pack import (check_quasi_static, check_rpm, order_amplitudes, order_columns,
                           dyte_nan, initial_state, metrics_from_reductions, params_vector,
                           static_maxima, table_arrays)
-from .options import Settings
+from .options import SETTLED_TOLERANCE, Settings
 from .schema import HISTORY_INDEX as _HIST_INDEX, HISTORY_UNITS, METRIC_UNITS, OK
 from .schema import STATUS_MESSAGES, STATUS_NAMES
 from .system import GearSystem
-
-from .kernel import layout as _L  # the reduction offsets (imports no numba)
-from .kernel.pack import order_columns
-from .options import SETTLED_TOLERANCE
 
 
 @dataclass
@@ -89,22 +85,22 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
     y0 = initial_state(system, settings)
     km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)
     n_rec = settings.record_cycles * settings.points_per_cycle
-    hist = np.zeros((n_rec if history else 0, kernel.N_HIST))
+    hist = np.zeros((n_rec if history else 0, L.N_HIST))
     red = np.zeros(settings.reduction_size)
     def call(stop):
-        return kernel.run_point(
+        return driver.run_point(
             p, km, xs, period, interp, bps, share, s1, s2, eps, y0,
             settings.settle_cycles, settings.record_cycles,
             settings.points_per_cycle, int(settings.solver == "fixed"),
             settings.substeps, settings.rtol, settings.atol,
-            settings.max_step / p[kernel.P_FMESH], settings.step_budget,
+            settings.max_step / p[L.P_FMESH], settings.step_budget,
             int(settings.locate_switches), int(settings.breakpoints), red, hist, stop)
 
     status = call(np.zeros(1, np.int64)) if _short(settings) else interruptible(call)
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
-    rows = int(min(n_rec, red[kernel.R_N])) if status == OK else int(red[kernel.R_N])
+    rows = int(min(n_rec, red[L.R_N])) if status == OK else int(red[L.R_N])
     return Response(system, rpm, settings, metrics, hist[:rows] if history else None)
 
 
@@ -129,7 +125,7 @@ def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, statu
     reading of the vectorised reductions without numpy's per-call overhead on 1-element
     arrays (they cost 0.4 ms a point: more than the kernel on the compliant-bearing
     systems; bit-identical, tests/test_point_metrics.py); any other the vectorised path."""
-    if status == OK and red[_L.R_N] > 0:
+    if status == OK and red[L.R_N] > 0:
         return _ok_point_metrics(system, settings, red)
     return _vector_point_metrics(system, settings, red, status)
 
@@ -160,36 +156,36 @@ def _ok_point_metrics(system: GearSystem, settings: Settings, red: np.ndarray) -
     r = red.tolist()
     w0 = float(system.static_load)
     s_pair, s_1, s_2 = static_maxima(system.mesh, settings.points_per_cycle)
-    n = r[_L.R_N]
-    mean_x = r[_L.R_SUM_X] / n
-    var = _np_max(r[_L.R_SUM_X2] / n - mean_x * mean_x, 0.0)  # numpy squares by x * x
-    change = _np_max(abs(r[_L.R_MAX_W] - r[_L.R_PRE_MAX_W]),
-                     abs(r[_L.R_MIN_W] - r[_L.R_PRE_MIN_W])) / w0
+    n = r[L.R_N]
+    mean_x = r[L.R_SUM_X] / n
+    var = _np_max(r[L.R_SUM_X2] / n - mean_x * mean_x, 0.0)  # numpy squares by x * x
+    change = _np_max(abs(r[L.R_MAX_W] - r[L.R_PRE_MAX_W]),
+                     abs(r[L.R_MIN_W] - r[L.R_PRE_MIN_W])) / w0
     dyte = settings.model == "dyte"
-    pre = r[_L.R_PRE_N] > 0
+    pre = r[L.R_PRE_N] > 0
     m = {
-        "df_pinion": r[_L.R_MAX_S1] / (w0 * s_1),
-        "df_gear": r[_L.R_MAX_S2] / (w0 * s_2),
-        "df_force": r[_L.R_MAX_PAIR] / (w0 * s_pair),
-        "max_mesh_force": r[_L.R_MAX_W],
-        "min_mesh_force": r[_L.R_MIN_W],
-        "mean_mesh_force": r[_L.R_SUM_W] / n,
-        "dte_pp": r[_L.R_MAX_X] - r[_L.R_MIN_X],
+        "df_pinion": r[L.R_MAX_S1] / (w0 * s_1),
+        "df_gear": r[L.R_MAX_S2] / (w0 * s_2),
+        "df_force": r[L.R_MAX_PAIR] / (w0 * s_pair),
+        "max_mesh_force": r[L.R_MAX_W],
+        "min_mesh_force": r[L.R_MIN_W],
+        "mean_mesh_force": r[L.R_SUM_W] / n,
+        "dte_pp": r[L.R_MAX_X] - r[L.R_MIN_X],
         "dte_rms": math.sqrt(var),
-        "max_bearing_force_pinion": r[_L.R_MAX_FB1],
-        "max_bearing_force_gear": r[_L.R_MAX_FB2],
-        "max_shaft_torque_pinion": math.nan if dyte else r[_L.R_MAX_T1],
-        "max_shaft_torque_gear": math.nan if dyte else r[_L.R_MAX_T2],
-        "separation_fraction": r[_L.R_N_SEP] / n,
-        "backside_fraction": r[_L.R_N_BACK] / n,
-        "regime_switches": int(r[_L.R_SWITCHES]),
+        "max_bearing_force_pinion": r[L.R_MAX_FB1],
+        "max_bearing_force_gear": r[L.R_MAX_FB2],
+        "max_shaft_torque_pinion": math.nan if dyte else r[L.R_MAX_T1],
+        "max_shaft_torque_gear": math.nan if dyte else r[L.R_MAX_T2],
+        "separation_fraction": r[L.R_N_SEP] / n,
+        "backside_fraction": r[L.R_N_BACK] / n,
+        "regime_switches": int(r[L.R_SWITCHES]),
         "settled": bool(pre and change <= SETTLED_TOLERANCE),
         "settle_change": change if pre else math.nan,
-        "steps": int(r[_L.R_STEPS]),
-        "rejected_steps": int(r[_L.R_REJECTED]),
-        "rhs_evals": int(r[_L.R_NFEV]),
-        "max_error_estimate": r[_L.R_MAX_ERR],
-        "located_switches": int(r[_L.R_EVENTS]),
+        "steps": int(r[L.R_STEPS]),
+        "rejected_steps": int(r[L.R_REJECTED]),
+        "rhs_evals": int(r[L.R_NFEV]),
+        "max_error_estimate": r[L.R_MAX_ERR],
+        "located_switches": int(r[L.R_EVENTS]),
     }
     if settings.orders == 0 or red.size < settings.reduction_size:
         return m  # no order sums
@@ -212,7 +208,7 @@ def _order_layout(orders: int, ppc: int):
     for col, _, order in order_columns(orders):
         h = int(round(2 * order))
         names.append(col)
-        ia.append(_L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2))
+        ia.append(L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2))
         half.append(h % 2 == 1)
         below.append(order < ppc / 2)
     ia = np.array(ia)

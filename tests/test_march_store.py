@@ -19,6 +19,10 @@ from dytem_fast import store, sweep
 from dytem_fast.backends.jobs import MarchJob, job_of
 from dytem_fast.config import load_sweep
 from dytem_fast.results import read_results, table_digest
+from dytem_fast.storage.layout import MANIFEST, staging_dir
+from dytem_fast.storage.manifest import validate_manifest
+from dytem_fast.storage.parts import part_ok
+from dytem_fast.storage.verify import verify
 from dytem_fast.store import ConfirmationRequired, run_sweep
 
 from test_store import Interrupt, interrupt_after
@@ -105,7 +109,7 @@ def test_rows_equal_the_in_memory_march_bit_for_bit(uninterrupted):
     from dytem_fast.results import read_metadata
 
     assert read_metadata(out)["march"] == "both"
-    assert store.verify(out) == []
+    assert verify(out) == []
 
 
 def test_a_chain_starts_from_its_first_speed_whatever_chunk_runs_it(uninterrupted, tmp_path):
@@ -127,7 +131,7 @@ def test_a_chain_starts_from_its_first_speed_whatever_chunk_runs_it(uninterrupte
 def test_dataset_layout_holds_the_same_rows(uninterrupted, tmp_path):
     path, out = write(tmp_path)
     s = run_sweep(path, threads=2, chunk_points=N_RPM, layout="dataset")
-    assert s.layout == "dataset" and out.is_dir() and store.verify(out) == []
+    assert s.layout == "dataset" and out.is_dir() and verify(out) == []
     assert_same_rows(read_results(out), read_results(uninterrupted[1]))
 
 
@@ -135,11 +139,11 @@ def test_in_process_interrupt_keeps_whole_chains_and_resume_is_bit_identical(tmp
     path, out = write(tmp_path)
     with pytest.raises(Interrupt):  # in the third chain
         run_sweep(path, threads=1, chunk_points=N_RPM, progress=interrupt_after(2 * N_RPM + 2))
-    staging = store.staging_dir(out)
+    staging = staging_dir(out)
     parts = sorted(staging.glob("part-*.parquet"))
     assert len(parts) == 2 and not out.exists()
-    plan = store.validate_manifest(json.loads((staging / store.MANIFEST).read_text()))
-    assert plan.points == N_ROWS and all(store.part_ok(p, plan, k) for k, p in enumerate(parts))
+    plan = validate_manifest(json.loads((staging / MANIFEST).read_text()))
+    assert plan.points == N_ROWS and all(part_ok(p, plan, k) for k, p in enumerate(parts))
     s = run_sweep(path, threads=2, resume=True)
     assert s.skipped == 2 and s.computed == N_CHAINS - 2
     assert data_digest(out) == data_digest(uninterrupted[1])
@@ -149,7 +153,7 @@ def _ctrl_c_then_resume(tmp_path, extra: list[str]):
     """`dytem sweep` in its own session, Ctrl-C (SIGINT to the process group, as a
     terminal sends it) once a part is written, then `--resume`: the output."""
     path, out = write(tmp_path)
-    staging = store.staging_dir(out)
+    staging = staging_dir(out)
     cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--chunk-points",
            str(N_RPM), *extra]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
