@@ -142,30 +142,37 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
         path = design_sweep(folder, variants, speeds)
         out = folder / "scale.parquet"
 
-        calls = {"n": 0, "first": None, "bytes": []}
-        real_submit = distributed.Client.submit
+        calls = {"n": 0, "first": None, "bytes": [], "batches": 0}
+        real_map = distributed.Client.map
 
-        def submit(self, fn, *args, **kwargs):  # counts, and measures the first 3 tasks
-            calls["n"] += 1
+        def map_(self, fn, *iterables, **kwargs):  # counts, and measures the first tasks
+            n = len(iterables[0]) if iterables else 0
+            calls["n"] += n
+            calls["batches"] += 1
             if calls["first"] is None:
                 calls["first"] = time.perf_counter()
                 t = os.times()
                 calls["cpu_first"] = t.user + t.system
-            if len(calls["bytes"]) < 3:
-                plain = [a for a in args if not isinstance(a, distributed.Future)]
-                calls["bytes"].append(len(cloudpickle.dumps((fn, plain))))
-            return real_submit(self, fn, *args, **kwargs)
+            if len(calls["bytes"]) < 3 and n:
+                # what one task carries: its own arguments and the shared keyword
+                # arguments (the scattered grid is a Future: sent once per worker)
+                plain = {k: v for k, v in kwargs.items() if k not in ("key", "pure", "retries")
+                         and not isinstance(v, distributed.Future)}
+                calls["bytes"].append(len(cloudpickle.dumps((fn, [it[0] for it in iterables], plain))))
+            return real_map(self, fn, *iterables, **kwargs)
 
-        distributed.Client.submit = submit
-        real_result = distributed.Future.result
+        distributed.Client.map = map_
+        real_on_part = store._Book.on_part
 
-        def result(self, *a, **k):  # the client's CPU when it took the last task's result
-            out = real_result(self, *a, **k)
+        def on_part(self, i, data):  # the client's CPU when it wrote the last part
+            real_on_part(self, i, data)
             t = os.times()
             calls["cpu_last"] = t.user + t.system
-            return out
 
-        distributed.Future.result = result
+        store._Book.on_part = on_part
+        from dytem_fast.config import load_sweep
+
+        spec_bytes = len(cloudpickle.dumps(store.grid_of(load_sweep(path))))
         sp = psutil.Process(sched.pid)
         idle0 = sum(sp.cpu_times()[:2])
         time.sleep(2.0)  # the scheduler's own CPU rate while idle (heartbeats), subtracted
@@ -203,7 +210,8 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 "client_cpu_s": client_cpu,
                 "scheduler_cpu_s": s_cpu, "task_bytes": max(calls["bytes"] or [0]),
                 "client_rss_before": rss0, "client_peak": peak, "bytes_on_disk": size,
-                "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta}
+                "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta,
+                "spec_bytes": spec_bytes, "submit_batches": calls["batches"]}
     finally:
         for p in (work, sched):
             if p is not None:
@@ -344,6 +352,8 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
              "client CPU ms / task": client_ms, "client merge + tally CPU s": closing,
              "scheduler tasks / CPU s": tasks / max(dry["scheduler_cpu_s"], 1e-9),
              "task kB": dry["task_bytes"] / 1e3,
+             "grid spec kB (once a worker)": dry.get("spec_bytes", 0) / 1e3,
+             "client.map calls": dry.get("submit_batches", 0),
              "client peak MB": dry["client_peak"] / 1e6, "wall s": dry["wall_s"],
              "on disk MB": dry["bytes_on_disk"] / 1e6, "layout": dry["layout"]}]
     rep.table("Dry run (stub kernel) through dask scheduler + dask worker processes of 1 thread", rows)

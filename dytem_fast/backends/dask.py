@@ -1,24 +1,27 @@
 """The Dask backend of :func:`dytem_fast.store.run_sweep`: chunks of grid points as tasks
 (:class:`~dytem_fast.backends.base.Backend`).
 
-What travels: each task gets only the system variants its chunk uses
-(:meth:`Grid.chunk`: their kernel inputs and ISO views, renumbered; per point its
-variant index and mesh frequency, 16 B) and its rows' labels (slices of numpy columns);
-the concatenated mesh tables go once to every worker (``Client.scatter`` with
-``broadcast`` and ``hash``: content-addressed). So a task's bytes follow its chunk, not
-the grid: a chunk of 2000 points of a 10^5-variant grid is about 150 kB (669 kB for 200
-points of 1000 variants before issue 17, when every task carried every variant). The
-worker wraps them in a :class:`~dytem_fast.sweeper.Grid`, calls ``sweeper.run_grid`` with
-N threads over the GIL-free kernel, builds the chunk's rows and returns the part's
-Parquet bytes (:func:`~dytem_fast.backends.jobs.encode_part`); the client only writes them
-(workers need neither the sweep file, nor its system files, nor the output folder: no
-shared file system). Shipping the arrays rather than the sweep text means the workers
-compute from exactly the bytes a local run uses (results equal bit for bit on the same
-CPU type) without reading files that may not exist on a worker host.
+What travels (issue 17): the grid's *spec* (:class:`~dytem_fast.sweeper.LazyGrid`: the
+cases' systems and mesh tables, the varied values, the speeds, the settings; about 12 kB
+for System C) goes once to every worker (``Client.scatter`` with ``broadcast`` and
+``hash``: content-addressed), and a task carries its chunk number and its first and
+end grid rows. The worker builds its chunk's variants from the spec
+(``LazyGrid.chunk``: the same code as a grid built whole, so the same kernel inputs bit
+for bit; each distinct mesh rebuild once per worker process), calls
+``sweeper.run_grid`` with N threads over the GIL-free kernel, builds the chunk's rows
+and returns the part's Parquet bytes (:func:`~dytem_fast.backends.jobs.encode_part`);
+the client only writes them (workers need neither the sweep file, nor its system
+files, nor the output folder: no shared file system). Shipping the spec's objects
+rather than the sweep text means the workers compute from exactly the inputs a local
+run uses (results equal bit for bit on the same CPU type) without reading files that
+may not exist on a worker host; the client never builds every variant.
 
 Submission is a sliding window (twice the cluster's Dask threads, counted by
-``Client.nthreads`` at most every SLOTS_REFRESH_S, costliest chunks first), so the
-client and the scheduler hold only the chunks in flight. A worker lost
+``Client.nthreads`` at most every SLOTS_REFRESH_S, costliest chunks first), filled in
+batches of at least SUBMIT_BATCH chunks (one ``Client.map`` call each), and results
+come back with their completion (``as_completed(with_results=True)``), so the client
+and the scheduler hold only the chunks in flight, and no call per task asks the
+scheduler anything whose reply grows with the cluster. A worker lost
 mid-task is handled by Dask (its tasks go to other workers, ``allowed-failures`` times);
 a chunk that still fails is reported at the end, the other chunks are written, and
 ``--resume`` retries it. A task refuses to run on a worker whose dytem_fast, numba or
@@ -28,7 +31,6 @@ numpy version differs from the client's (the results would not be the same bits)
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 import math
 import os
@@ -49,6 +51,8 @@ from .jobs import encode_part
 SLOTS_REFRESH_S = 5.0
 #: how often the client looks for finished chunks (and for a Ctrl-C), s
 POLL_S = 0.02
+#: chunks submitted at once (one client.map call) once the window has that much room
+SUBMIT_BATCH = 64
 
 
 #: local:N at most this many worker processes
@@ -188,75 +192,87 @@ class DaskBackend:
         from distributed import as_completed
 
         client = self.client
-        labels = label_columns(grid.labels, grid.variant, grid.fmesh)
-        # the mesh tables once per worker, content-addressed (hash=True: a resume or a
-        # second sweep of the same tables reuses them); a worker that joins later fetches
-        # them from a peer
-        tables_arg = client.scatter(list(grid.tables), broadcast=True, hash=True)
-        share = self.host_share()
-        vers = versions()
-        cost = grid.cost()
-        order = sorted(todo, key=lambda i: -float(cost[plan.rows(i)].sum()))
-        pending = iter(order)
+        # the grid's spec once per worker, content-addressed (hash=True: a resume or a
+        # second sweep of the same grid reuses it; a worker that joins later fetches it
+        # from a peer); each worker builds only its chunks' variants from it
+        [grid_arg] = client.scatter([grid], broadcast=True, hash=True)
+        shared = {"job": job, "grid": grid_arg, "threads": threads, "host_share": self.host_share(),
+                  "client_versions": versions(), "categories": categories}
+        order = sorted(todo, key=lambda i: -_rows_cost(grid, plan.rows(i)))
+        pending = list(reversed(order))  # popped from the end: costliest first
         futures: dict = {}
-        ac = as_completed(loop=client.loop)  # not default_client(): another Client may be the default
+        # results travel with the completion (with_results: gathered by the client's event
+        # loop as tasks finish, not one blocking call each)
+        ac = as_completed(loop=client.loop, with_results=True, raise_errors=False)
         failures: list[tuple[int, BaseException]] = []
 
-        def submit_next() -> bool:
-            i = next(pending, None)
-            if i is None:
-                return False
-            # only the chunk's variants and its rows' labels (the tables were sent once)
-            rows = plan.rows(i)
-            payload = dataclasses.replace(grid.chunk(rows, labels=False), tables=None)
-            lab = task_labels(labels, rows, np.unique(grid.variant[rows]))
-            fut = client.submit(_chunk_task, job, payload, lab, tables_arg, threads, share, vers,
-                                categories, {**identity, "chunk": i}, (int(rows[0]), int(rows[-1]) + 1),
-                                key=f"dytem-chunk-{plan.key}-{i:06d}", pure=False, retries=1)
-            futures[fut.key] = (i, fut)
-            ac.add(fut)
-            return True
+        def submit(count: int) -> None:
+            """The next ``count`` chunks as one client.map call: one message to the
+            scheduler for the batch, whatever its size."""
+            batch = [pending.pop() for _ in range(min(count, len(pending)))]
+            if not batch:
+                return
+            spans = [plan.span(i) for i in batch]
+            futs = client.map(_chunk_task, batch, [s[0] for s in spans], [s[1] for s in spans],
+                              key=[f"dytem-chunk-{plan.key}-{i:06d}" for i in batch],
+                              pure=False, retries=1, identity=identity, **shared)
+            for i, fut in zip(batch, futs):
+                futures[fut.key] = (i, fut)
+            ac.update(futs)
 
         def fill() -> None:  # the window follows the cluster as workers join or leave
-            window = 2 * self.slots() + 2
-            while len(futures) < window and submit_next():
-                pass
+            room = 2 * self.slots() + 2 - len(futures)
+            if room > 0 and (room >= SUBMIT_BATCH or len(futures) < self.slots()):
+                submit(room)
 
-        def take(fut) -> None:
+        def take(fut, data) -> None:
             i, _ = futures.pop(fut.key)
-            try:
-                data = fut.result()
-            except Exception as exc:  # KilledWorker, or an error inside the task
+            if fut.status != "finished" or not isinstance(data, bytes):
+                try:  # KilledWorker, or an error inside the task
+                    exc = fut.exception()
+                except BaseException as err:  # cancelled
+                    exc = err
                 failures.append((i, exc))
             else:
                 on_part(i, data)
-                on_points(int(plan.rows(i).size))
+                first, end = plan.span(i)
+                on_points(end - first)
             fut.release()
 
         with _deferred_sigint() as interrupted:
             try:
                 fill()
-                while not ac.is_empty():
+                while futures:
                     if interrupted.is_set():
-                        for fut in ac.next_batch(block=False):  # finished chunks are kept
-                            take(fut)
+                        for fut, data in ac.next_batch(block=False):  # finished chunks are kept
+                            take(fut, data)
                         raise KeyboardInterrupt
                     batch = ac.next_batch(block=False)
                     if not batch:
                         time.sleep(POLL_S)
-                    for fut in batch:
-                        take(fut)
+                    for fut, data in batch:
+                        take(fut, data)
+                    if batch:
                         fill()
             finally:
                 left = [f for _, f in futures.values()]
                 if left:
                     client.cancel(left)
         if failures:
+            failures.sort(key=lambda f: f[0])
             i, exc = failures[0]
             rows = plan.rows(i)
             raise IncompleteSweep(f"{len(failures)} chunk(s) failed on the cluster; first: chunk {i} "
                                   f"(grid points {rows[0]}-{rows[-1]}): {type(exc).__name__}: {exc}. "
                                   "The other chunks are written; rerun with --resume to retry.")
+
+
+def _rows_cost(grid, rows) -> float:
+    """The scheduling cost of a chunk (costliest first): of a lazy grid without building
+    its variants."""
+    if hasattr(grid, "rows_cost"):
+        return grid.rows_cost(rows)
+    return float(grid.cost()[rows].sum())
 
 
 @contextlib.contextmanager
@@ -412,71 +428,17 @@ def versions() -> dict:
     return {"dytem_fast": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 
 
-def label_columns(labels, variant: np.ndarray, fmesh: np.ndarray) -> dict:
-    """The grid's row labels, made once per run, as {column: (kind, values, categories)}:
-    text columns as category codes; a column that is one value per system variant (the
-    case, the model, every varied parameter) as that value per variant (``"variant"``),
-    the mesh frequency, where it equals the kernel's ``fmesh``, as a reference to it
-    (``"fmesh"``), anything else per point (``"point"``). A task then carries its
-    variants' values and per point only what varies with the point (the speed)."""
-    import pandas as pd
-
-    first = np.unique(variant, return_index=True)[1]  # the first row of every variant
-    out = {}
-    for col in labels.columns:
-        v = labels[col]
-        cats = None
-        if v.dtype.kind in "fiub":
-            arr = v.to_numpy()
-        else:
-            cat = pd.Categorical(v)
-            arr, cats = np.asarray(cat.codes), list(cat.categories)
-        if arr.dtype == fmesh.dtype and arr.tobytes() == fmesh.tobytes():
-            out[col] = ("fmesh", None, cats)
-        elif arr[first][variant].tobytes() == arr.tobytes():  # bit for bit, NaN included
-            out[col] = ("variant", arr[first], cats)
-        else:
-            out[col] = ("point", arr, cats)
-    return out
-
-
-def task_labels(cols: dict, rows: np.ndarray, used: np.ndarray) -> dict:
-    """The labels of a task's ``rows`` (whose variants are ``used``, sorted) from
-    :func:`label_columns`: per-variant values of its variants, per-point slices."""
-    out = {}
-    for col, (kind, arr, cats) in cols.items():
-        if kind == "variant":
-            arr = arr[used]
-        elif kind == "point":
-            arr = arr[rows[0]:rows[-1] + 1]
-        out[col] = (kind, arr, cats)
-    return out
-
-
-def _labels_frame(cols: dict, variant: np.ndarray, fmesh: np.ndarray):
-    """The inverse of :func:`task_labels` on the worker (``variant``: the chunk's local
-    variant index of every point, ``fmesh`` its mesh frequencies)."""
-    import pandas as pd
-
-    data = {}
-    for col, (kind, arr, cats) in cols.items():
-        v = fmesh if kind == "fmesh" else arr[variant] if kind == "variant" else arr
-        data[col] = v if cats is None else pd.Categorical.from_codes(v, categories=cats)
-    return pd.DataFrame(data)
-
-
-def _chunk_task(job, payload, labels, tables, threads, host_share, client_versions, categories,
-                identity, span):
-    """One chunk on a worker: the same kernel, job and part encoding as a local run
-    (:mod:`dytem_fast.backends.jobs`); returns the part's Parquet bytes."""
+def _chunk_task(i, start, stop, *, job, grid, threads, host_share, client_versions,
+                categories, identity):
+    """Chunk ``i`` (grid rows [start, stop)) on a worker: its variants built from the
+    grid's spec (:meth:`~dytem_fast.sweeper.LazyGrid.chunk`), the same kernel, job and
+    part encoding as a local run (:mod:`dytem_fast.backends.jobs`); returns the part's
+    Parquet bytes."""
     mine = versions()
     if mine != client_versions:
         raise RuntimeError(f"this worker runs {mine}, the client {client_versions}: install the "
                            "same versions on every worker host (results must be identical)")
-
-    grid = dataclasses.replace(payload, tables=tuple(tables),
-                               labels=_labels_frame(labels, payload.variant, payload.fmesh))
+    rows = np.arange(start, stop, dtype=np.int64)
     n = task_threads(threads, host_share)
-    rows = np.arange(span[0], span[1], dtype=np.int64)
-    df, extra = job.compute(grid, rows, threads=n, categories=categories)
-    return encode_part(df, {**identity, **extra})
+    df, extra = job.compute(job.chunk_grid(grid, rows), rows, threads=n, categories=categories)
+    return encode_part(df, {**identity, **extra, "chunk": int(i)})

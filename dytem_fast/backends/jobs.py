@@ -88,8 +88,9 @@ class GridJob:
     kind: str = "grid"
 
     def chunk_grid(self, grid, rows: np.ndarray):
-        """The grid a thread computes chunk ``rows`` from (the whole grid's variants)."""
-        return grid.subset(rows)
+        """The grid a thread or a worker computes chunk ``rows`` from: only the variants
+        of those rows (of a lazy grid: built now, from the spec)."""
+        return grid.chunk(rows)
 
     def compute(self, sub, rows: np.ndarray, *, threads: int, categories: dict,
                 stop: threading.Event | None = None, stop_flag: np.ndarray | None = None,
@@ -106,7 +107,7 @@ class GridJob:
     def empty_frame(self, grid, categories: dict):
         """The rows of no point: the schema of every part."""
         none = np.zeros(0, dtype=np.int64)
-        return part_frame(grid.subset(none), none,
+        return part_frame(grid.chunk(none), none,
                           np.zeros((0, grid.settings.reduction_size)), none, categories)
 
     def run_meta(self, settings: dict, given: dict) -> tuple[dict, dict]:

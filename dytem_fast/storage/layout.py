@@ -109,6 +109,10 @@ class Plan:
         return np.arange(i * self.chunk_points, min((i + 1) * self.chunk_points, self.points),
                          dtype=np.int64)
 
+    def span(self, i: int) -> tuple[int, int]:
+        """(first, end) grid rows of chunk ``i``: ``rows(i)`` without the array."""
+        return i * self.chunk_points, min((i + 1) * self.chunk_points, self.points)
+
     def part_name(self, i: int) -> str:
         return f"part-{i:06d}-{self.key}.parquet"
 

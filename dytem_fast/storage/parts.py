@@ -32,14 +32,33 @@ def hashed_settings(settings) -> dict:
 
 
 def content_hash(text: str, grid) -> str:
-    """sha256 over the sweep text, the version, the settings and every kernel input."""
-    import pandas as pd
+    """sha256 over the sweep text, the version, the settings and every kernel input.
 
+    A grid of :func:`~dytem_fast.sweeper.build_grid` (a LazyGrid) is hashed by its spec,
+    without building its variants (issue 17): every case's own kernel inputs (its
+    system, mesh table, model and method: ``LazyGrid.case_digest``), the varied
+    parameters and their values (as given and in SI), the speeds and the label columns;
+    every variant's inputs are a function of these and of the version. A Grid built
+    whole is hashed by its arrays (the hash before issue 17)."""
     from .. import __version__
 
     h = hashlib.sha256()
-    # the salt of store format 2, kept: the hash names the sweep, not the file layout, so
-    # that a finished output of format 2 is still recognised as this sweep's
+    if hasattr(grid, "case_digest"):
+        h.update(f"dytem_fast-store-3-spec\0{__version__}\0".encode())
+        h.update(text.encode())
+        h.update(json.dumps(hashed_settings(grid.settings), sort_keys=True, default=str).encode())
+        for name in grid.names:
+            h.update(f"case\0{name}\0{grid.case_digest(name)}\0".encode())
+        for names_, vals in grid.groups:
+            si = [[grid.si_values({n: v[j]})[n] for j, n in enumerate(names_)] for v in vals]
+            h.update(repr((names_, vals, si)).encode())
+        h.update(f"rpm{grid.rpm.shape}".encode())
+        h.update(np.ascontiguousarray(grid.rpm).tobytes())
+        h.update(",".join(grid.label_names()).encode())
+        return h.hexdigest()
+    import pandas as pd
+
+    # the salt of store format 2, kept: the hash names the sweep, not the file layout
     h.update(f"dytem_fast-store-2\0{__version__}\0".encode())
     h.update(text.encode())
     h.update(json.dumps(hashed_settings(grid.settings), sort_keys=True, default=str).encode())
@@ -56,7 +75,7 @@ def content_hash(text: str, grid) -> str:
 def chunk_frame(grid, rows: np.ndarray, red: np.ndarray, status: np.ndarray, categories: dict):
     """The result rows of one chunk, typed exactly as results_frame of the whole grid,
     with a leading ``point`` column (grid row number)."""
-    return part_frame(grid.subset(rows), rows, red, status, categories)
+    return part_frame(grid.chunk(rows), rows, red, status, categories)
 
 
 def common_table(grid, categories: dict, meta: dict, job=None):
@@ -84,7 +103,9 @@ def common_table(grid, categories: dict, meta: dict, job=None):
 
 def _categories(grid) -> dict:
     """Categories of the label columns as results_frame gives them for the whole grid,
-    so that every part has the same schema."""
+    so that every part has the same schema (of a lazy grid: without its labels)."""
+    if hasattr(grid, "label_categories"):
+        return grid.label_categories()
     return {col: grid.labels[col].astype("category").cat.categories
             for col in ("system", "model", "method")}
 
