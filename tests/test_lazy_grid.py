@@ -228,3 +228,58 @@ def test_a_lazy_grid_on_a_local_cluster_equals_threads(sweep_file, tmp_path, mon
     monkeypatch.setattr(sweeper, "EAGER_VARIANTS", 0)
     store.run_sweep(spec, tmp_path / "d.parquet", chunk_points=7, scheduler="local:2")
     same_table(read_results(tmp_path / "d.parquet").drop(columns="point"), ref)
+
+
+# Variant 1 of 4 (bearing 2e10 N/m with a 50 kg pinion) fails the quasi-static model's
+# rule only in that combination: each value alone, and the first and last variants,
+# pass the checks made when a lazy grid is built.
+BAD_TOGETHER = """
+title = "together"
+output = "t.parquet"
+rpm = [2000]
+[settings]
+settle_cycles = 2
+record_cycles = 2
+points_per_cycle = 10
+[[case]]
+name = "C"
+system = "ozguven1991-C"
+model = "dytem-qs"
+[vary]
+bearing_stiffness = [2e10, 1e12]
+mass_pinion = [0.9386798369211133, 50.0]
+"""
+
+
+@pytest.fixture
+def bad_together(tmp_path, monkeypatch):
+    path = tmp_path / "t.toml"
+    path.write_text(BAD_TOGETHER)
+    monkeypatch.setattr(sweeper, "EAGER_VARIANTS", 0)
+    return load_sweep(path)
+
+
+def test_a_combination_failing_only_together_is_refused_when_built_whole(bad_together, monkeypatch):
+    monkeypatch.setattr(sweeper, "EAGER_VARIANTS", 10)
+    with pytest.raises(ValidationError, match="quasi-static"):
+        store.grid_of(bad_together)
+
+
+def test_a_combination_failing_only_together_stops_a_lazy_run_on_threads(bad_together, tmp_path):
+    out = tmp_path / "t.parquet"
+    with pytest.raises(ValidationError, match="quasi-static"):
+        store.run_sweep(bad_together, out, chunk_points=1, threads=1)
+    staged = sorted(p.name for p in store.staging_dir(out).glob("part-*.parquet"))
+    assert [n[:11] for n in staged] == ["part-000000"] and not out.exists()
+
+
+def test_a_combination_failing_only_together_fails_its_task_on_a_cluster(bad_together, tmp_path):
+    pytest.importorskip("distributed")
+    from dytem_fast.backends.base import IncompleteSweep
+
+    out = tmp_path / "t.parquet"
+    with pytest.raises(IncompleteSweep, match=r"1 chunk\(s\) failed on the cluster; first: chunk 1 "
+                                              r"\(grid points 1-1\): ValidationError"):
+        store.run_sweep(bad_together, out, chunk_points=1, scheduler="local:2")
+    staged = sorted(p.name[:11] for p in store.staging_dir(out).glob("part-*.parquet"))
+    assert staged == ["part-000000", "part-000002", "part-000003"] and not out.exists()

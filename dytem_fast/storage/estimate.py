@@ -61,12 +61,18 @@ def work_units(spec) -> float:
 
 
 def memory_estimate(spec, threads: int) -> float:
-    """Bytes a run needs, about: the flattened grid (0.5 kB a point), the results of the
-    chunks in flight (0.4 kB a point, twice), the kernel's per-thread buffers."""
+    """Bytes a run needs, about: the grid where it is built whole (0.5 kB a point, up to
+    sweeper.EAGER_VARIANTS variants; a larger grid is lazy: its chunks are built one at
+    a time), the results of the chunks in flight (0.4 kB a point, twice), the kernel's
+    per-thread buffers."""
+    from ..sweeper import EAGER_VARIANTS
+
     st = settings_of(spec)
     n = spec.n_points
+    variants = n / max(1, int(np.asarray(spec.rpm).size))
+    grid = n * 0.5e3 if variants <= EAGER_VARIANTS else 0.0
     per_thread = 6 * st.points_per_cycle * 8 + 64e3
-    return n * 0.5e3 + 2 * default_chunk_points(n) * 0.4e3 + threads * per_thread + 200e6
+    return grid + 2 * default_chunk_points(n) * 0.4e3 + threads * per_thread + 200e6
 
 
 class ConfirmationRequired(ValidationError):

@@ -255,7 +255,7 @@ class LazyGrid:
             sub, lab = self._build([0], None, check=False)
             return dataclasses.replace(sub, labels=lab.iloc[[]].reset_index(drop=True) if labels else None,
                                        variant=np.zeros(0, np.int64), fmesh=np.zeros(0))
-        sub, lab = self._build(used, "cache", check=False)
+        sub, lab = self._build(used, "cache", check=True)  # the checks of the whole build
         local = local.astype(np.int64).reshape(-1)
         at = local * nr + rows % nr  # the rows among those of the chunk's variants
         return dataclasses.replace(sub, labels=lab.iloc[at].reset_index(drop=True) if labels else None,
