@@ -153,6 +153,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 calls["first"] = time.perf_counter()
                 t = os.times()
                 calls["cpu_first"] = t.user + t.system
+                calls["rss_first"] = _rss("VmHWM")  # the client's peak until the grid is ready
             if len(calls["bytes"]) < 3 and n:
                 # what one task carries: its own arguments and the shared keyword
                 # arguments (the scattered grid is a Future: sent once per worker)
@@ -211,7 +212,8 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 "scheduler_cpu_s": s_cpu, "task_bytes": max(calls["bytes"] or [0]),
                 "client_rss_before": rss0, "client_peak": peak, "bytes_on_disk": size,
                 "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta,
-                "spec_bytes": spec_bytes, "submit_batches": calls["batches"]}
+                "spec_bytes": spec_bytes, "submit_batches": calls["batches"],
+                "client_peak_ready": calls.get("rss_first", 0)}
     finally:
         for p in (work, sched):
             if p is not None:
@@ -354,6 +356,7 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
              "task kB": dry["task_bytes"] / 1e3,
              "grid spec kB (once a worker)": dry.get("spec_bytes", 0) / 1e3,
              "client.map calls": dry.get("submit_batches", 0),
+             "client peak MB, grid ready": dry.get("client_peak_ready", 0) / 1e6,
              "client peak MB": dry["client_peak"] / 1e6, "wall s": dry["wall_s"],
              "on disk MB": dry["bytes_on_disk"] / 1e6, "layout": dry["layout"]}]
     rep.table("Dry run (stub kernel) through dask scheduler + dask worker processes of 1 thread", rows)
@@ -397,7 +400,10 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
                gross=50_000.0 if not quick else None)
     if not quick:
         rep.target("grid ready to submit (setup)", dry["setup_s"], 10.0, higher=False, unit="s")
-        rep.target("client peak memory", dry["client_peak"] / 1e6, 500.0, higher=False, unit="MB")
+        rep.target("client peak memory, grid ready to submit", dry.get("client_peak_ready", 0) / 1e6,
+                   500.0, higher=False, unit="MB")
+        rep.target("client peak memory, whole run (merge and tally included)",
+                   dry["client_peak"] / 1e6, 500.0, higher=False, unit="MB")
     rep.data.update(dry=dry, projection=proj)
     return rep
 

@@ -23,8 +23,10 @@ READ_FORMATS = (2, 3)
 
 
 #: how often the manifest is rewritten while parts arrive, s (and once at the end): a
-#: part written since is found by its name and verified by its own checksum on resume
-MANIFEST_SAVE_S = 1.0
+#: part written since is found by its name and verified by its own checksum on resume.
+#: Every rewrite writes every part's entry (25 ms for 4600 parts): at 1 s it was most of
+#: the client's CPU per task of a long cluster run (issue 17)
+MANIFEST_SAVE_S = 5.0
 
 
 #: rows of a row group of a merged file (the merge holds one row group and one part)

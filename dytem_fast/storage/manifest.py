@@ -15,13 +15,23 @@ from .layout import COMMON, Damaged, FORMAT, KINDS, LOCK, MANIFEST, MANIFEST_KEY
 from .parts import _read_checked
 
 
+#: a manifest of more parts than this is written without indentation: json's indented
+#: output is made by its pure-Python encoder, 48 ms for 4600 parts, rewritten every
+#: MANIFEST_SAVE_S while parts arrive (most of the client's time per task on a cluster,
+#: issue 17); compact, the C encoder writes it in a few ms. Readers parse either.
+INDENT_MAX_PARTS = 1000
+
+
 def _write_json_atomic(obj: dict, path: Path) -> None:
     from ..results import create_file
 
+    big = len(obj.get("parts", ())) > INDENT_MAX_PARTS
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":")) if big else \
+        json.dumps(obj, indent=1, sort_keys=True)
     fd, tmp = create_file(path, f".{path.name}.")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(obj, indent=1, sort_keys=True))
+            fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
