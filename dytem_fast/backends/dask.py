@@ -244,13 +244,13 @@ class DaskBackend:
                 fill()
                 while futures:
                     if interrupted.is_set():
-                        for fut, data in ac.next_batch(block=False):  # finished chunks are kept
-                            take(fut, data)
                         raise KeyboardInterrupt
                     batch = ac.next_batch(block=False)
                     if not batch:
                         time.sleep(POLL_S)
-                    for fut, data in batch:
+                    for fut, data in batch:  # Ctrl-C: no part after the one being written
+                        if interrupted.is_set():  # (the others: computed again by --resume)
+                            break
                         take(fut, data)
                     if batch:
                         fill()

@@ -16,9 +16,10 @@ from .parts import _read_checked
 
 
 #: a manifest of more parts than this is written without indentation: json's indented
-#: output is made by its pure-Python encoder, 48 ms for 4600 parts, rewritten every
-#: MANIFEST_SAVE_S while parts arrive (most of the client's time per task on a cluster,
-#: issue 17); compact, the C encoder writes it in a few ms. Readers parse either.
+#: output is made by its pure-Python encoder (30 ms of 48 ms for a manifest of 4600
+#: parts, rewritten every MANIFEST_SAVE_S while parts arrive: a large share of the
+#: client's time per task on a cluster, issue 17); compact, by the C encoder, the
+#: rewrite takes half the time. Readers parse either.
 INDENT_MAX_PARTS = 1000
 
 
