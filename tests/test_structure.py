@@ -91,9 +91,6 @@ KNOWN_VIOLATIONS: set[str] = {
     "re-export: plots._common.GRID_COLUMNS",
     "re-export: schema.N_RED", "re-export: schema.PC_HEAD", "re-export: schema.PC_UNIT",
     "re-export: schema.PC_VALUES",
-    "re-export: sweeper.GRID_UNITS", "re-export: sweeper.ISO_UNITS",
-    "re-export: sweeper.LIST_COLUMNS", "re-export: sweeper.RESPONSE_UNITS",
-    "re-export: sweeper.column_units", "re-export: sweeper.results_frame",
 }
 
 

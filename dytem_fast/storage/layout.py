@@ -23,8 +23,10 @@ READ_FORMATS = (2, 3)
 
 
 #: how often the manifest is rewritten while parts arrive, s (and once at the end): a
-#: part written since is found by its name and verified by its own checksum on resume
-MANIFEST_SAVE_S = 1.0
+#: part written since is found by its name and verified by its own checksum on resume.
+#: Every rewrite writes every part's entry (25 ms for 4600 parts): at 1 s it was most of
+#: the client's CPU per task of a long cluster run (issue 17)
+MANIFEST_SAVE_S = 5.0
 
 
 #: rows of a row group of a merged file (the merge holds one row group and one part)
@@ -108,6 +110,10 @@ class Plan:
     def rows(self, i: int) -> np.ndarray:
         return np.arange(i * self.chunk_points, min((i + 1) * self.chunk_points, self.points),
                          dtype=np.int64)
+
+    def span(self, i: int) -> tuple[int, int]:
+        """(first, end) grid rows of chunk ``i``: ``rows(i)`` without the array."""
+        return i * self.chunk_points, min((i + 1) * self.chunk_points, self.points)
 
     def part_name(self, i: int) -> str:
         return f"part-{i:06d}-{self.key}.parquet"
