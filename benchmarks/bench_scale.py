@@ -172,8 +172,9 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
 
         store._Book.on_part = on_part
         from dytem_fast.config import load_sweep
+        from dytem_fast.storage.parts import grid_of
 
-        spec_bytes = len(cloudpickle.dumps(store.grid_of(load_sweep(path))))
+        spec_bytes = len(cloudpickle.dumps(grid_of(load_sweep(path))))
         sp = psutil.Process(sched.pid)
         idle0 = sum(sp.cpu_times()[:2])
         time.sleep(2.0)  # the scheduler's own CPU rate while idle (heartbeats), subtracted

@@ -5,11 +5,6 @@ rows of :func:`dytem_fast.continuation.continuation_sweep` bit for bit."""
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -22,6 +17,7 @@ from dytem_fast.results import read_results, table_digest
 from dytem_fast.storage.parts import part_ok
 from dytem_fast.store import run_sweep
 
+from ctrl_c import ctrl_c_then_resume
 from test_store import Interrupt, interrupt_after
 
 #: six lines (damping ratios) of five speeds across System A's fold (DYTE: about 0.5 s a
@@ -113,29 +109,11 @@ def test_in_process_interrupt_keeps_whole_lines_and_resume_is_bit_identical(tmp_
 
 
 def _ctrl_c_then_resume(tmp_path, extra: list[str]):
-    """`dytem sweep` in its own session, Ctrl-C (SIGINT to the process group, as a
-    terminal sends it) once a part is written, then `--resume`: the output."""
+    """Ctrl-C once a part is written, then `--resume` (:func:`ctrl_c.ctrl_c_then_resume`):
+    the output."""
     path, out = write(tmp_path)
-    staging = store.staging_dir(out)
-    cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--chunk-points",
-           str(N_RPM), *extra]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env, start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not list(staging.glob("part-*.parquet")) and proc.poll() is None:
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "interrupted" in err and "--resume" in err
-    parts = list(staging.glob("part-*.parquet"))
-    assert 1 <= len(parts) < N_LINES, "the sweep ended before the signal"
-    res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert f"{len(parts)} of {N_LINES} parts were already done" in res.stdout
-    assert "jump: A, up branch 9800 rpm" in res.stdout
+    stdout = ctrl_c_then_resume(path, store.staging_dir(out), N_LINES, N_RPM, extra)
+    assert "jump: A, up branch 9800 rpm" in stdout
     return out
 
 

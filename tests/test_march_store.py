@@ -5,11 +5,6 @@ with the rows of the in-memory ``sweep(march=...)`` bit for bit, in its order.""
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -25,6 +20,7 @@ from dytem_fast.storage.parts import part_ok
 from dytem_fast.storage.verify import verify
 from dytem_fast.store import ConfirmationRequired, run_sweep
 
+from ctrl_c import ctrl_c_then_resume
 from test_store import Interrupt, interrupt_after
 
 #: System B across its 7600 rpm peak, two mesh damping ratios (two variants), up and
@@ -150,29 +146,11 @@ def test_in_process_interrupt_keeps_whole_chains_and_resume_is_bit_identical(tmp
 
 
 def _ctrl_c_then_resume(tmp_path, extra: list[str]):
-    """`dytem sweep` in its own session, Ctrl-C (SIGINT to the process group, as a
-    terminal sends it) once a part is written, then `--resume`: the output."""
+    """Ctrl-C once a part is written, then `--resume` (:func:`ctrl_c.ctrl_c_then_resume`):
+    the output."""
     path, out = write(tmp_path)
-    staging = staging_dir(out)
-    cmd = [sys.executable, "-m", "dytem_fast.cli", "sweep", str(path), "--chunk-points",
-           str(N_RPM), *extra]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env, start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not list(staging.glob("part-*.parquet")) and proc.poll() is None:
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "interrupted" in err and "--resume" in err
-    parts = list(staging.glob("part-*.parquet"))
-    assert 1 <= len(parts) < N_CHAINS, "the sweep ended before the signal"
-    res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert f"{len(parts)} of {N_CHAINS} parts were already done" in res.stdout
-    assert f"{N_ROWS} points (march both" in res.stdout and "B down:" in res.stdout
+    stdout = ctrl_c_then_resume(path, staging_dir(out), N_CHAINS, N_RPM, extra)
+    assert f"{N_ROWS} points (march both" in stdout and "B down:" in stdout
     return out
 
 
