@@ -38,9 +38,10 @@ On-disk layout, for an output path ``results/x.parquet``:
   :func:`dytem_fast.results.read_results` reads both.
 
 The *content hash* covers the sweep file text, the package version, the run settings
-and the flattened grid itself (every kernel input: parameters, initial states, mesh
-tables, row labels), so a system file named by the sweep that changed also counts as a
-changed sweep. A resume of a changed sweep is refused.
+and what the grid is built from (every case's own kernel inputs: its system, mesh table,
+model and method; the varied parameters and their values; the speeds and the labels:
+:func:`dytem_fast.storage.parts.content_hash`), so a system file named by the sweep that
+changed also counts as a changed sweep. A resume of a changed sweep is refused.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ from .storage.parts import (_categories, _entry, _meta_intact, _part_rows, _syst
 from .storage.manifest import (_locked, _old_format, _parts_in, _plan_from_parts, _read_manifest,
                                _write_json_atomic, validate_manifest)
 from .storage.estimate import (ConfirmationRequired, Estimate, REFERENCE_CYCLES, _points_done,
-                               estimate, work_units)
+                               estimate, memory_estimate, work_units)
 from .storage.merge import _finalize, _output_state, _tally, _unpack
 from .storage.verify import verify
 
@@ -162,15 +163,13 @@ def _estimate(spec, n: int, cores: int, todo: int | None) -> Estimate:
     """The timed estimate of the sweep's ``n`` points (:func:`estimate` times the grid's
     points; a run-up / run-down runs each of them once per direction, on at most one
     core per chain)."""
-    if spec.settings.get("poincare"):  # timed without Poincare samples (they cost little):
-        # the timed sample records 4 cycles, too few to hold them (a ValidationError)
-        spec = dataclasses.replace(spec, settings={**spec.settings, "poincare": 0})
     if n == spec.n_points:
         return estimate(spec, cores=cores, todo=todo)
     chains = n // spec.rpm.size
     est = estimate(spec, cores=min(cores, chains), todo=todo)
     left = n if todo is None else todo
-    return dataclasses.replace(est, points=n, seconds=est.per_point_s * left / est.cores)
+    return dataclasses.replace(est, points=n, seconds=est.per_point_s * left / est.cores,
+                               memory_bytes=memory_estimate(spec, est.cores, points=n))
 
 
 def _output_path(spec, output, allow_outside: bool, force: bool) -> Path:

@@ -14,6 +14,7 @@ from dytem_fast import store, sweep
 from dytem_fast.backends.jobs import MarchJob, job_of
 from dytem_fast.config import load_sweep
 from dytem_fast.results import read_results, table_digest
+from dytem_fast.storage.estimate import estimate, memory_estimate
 from dytem_fast.storage.layout import MANIFEST, staging_dir
 from dytem_fast.storage.manifest import validate_manifest
 from dytem_fast.storage.parts import part_ok
@@ -174,6 +175,9 @@ def test_the_confirmation_limit_counts_chains_times_speeds(tmp_path):
         run_sweep(path, threads=8, limit=N_ROWS - 1, confirm=lambda est: seen.append(est) or False)
     assert seen[0].points == N_ROWS and seen[0].cores == N_CHAINS  # a core per chain at most
     assert store.run_points(load_sweep(path)) == N_ROWS == 2 * load_sweep(path).n_points
+    spec = load_sweep(path)  # the memory of the run's 20 points, not of the grid's 10
+    assert seen[0].memory_bytes == memory_estimate(spec, N_CHAINS, points=N_ROWS)
+    assert memory_estimate(spec, N_CHAINS, points=N_ROWS) > memory_estimate(spec, N_CHAINS)
 
 
 def test_the_estimate_of_a_poincare_sweep_is_timed(tmp_path):
@@ -185,6 +189,8 @@ def test_the_estimate_of_a_poincare_sweep_is_timed(tmp_path):
     with pytest.raises(ConfirmationRequired):
         run_sweep(path, threads=1, limit=1, confirm=lambda est: seen.append(est) or False)
     assert seen[0].points == N_ROWS // 2 and seen[0].seconds > 0
+    est = estimate(load_sweep(path), cores=1)  # the library's estimate, called directly
+    assert est.points == N_ROWS // 2 and est.seconds > 0
 
 
 def test_a_chunk_is_whole_chains(tmp_path):

@@ -60,15 +60,16 @@ def work_units(spec) -> float:
     return spec.n_points * per
 
 
-def memory_estimate(spec, threads: int) -> float:
+def memory_estimate(spec, threads: int, points: int | None = None) -> float:
     """Bytes a run needs, about: the grid where it is built whole (0.5 kB a point, up to
     sweeper.EAGER_VARIANTS variants; a larger grid is lazy: its chunks are built one at
     a time), the results of the chunks in flight (0.4 kB a point, twice), the kernel's
-    per-thread buffers."""
+    per-thread buffers. ``points``: the run's points where they are not the grid's (a
+    run-up and run-down runs every grid point once per direction)."""
     from ..sweeper import EAGER_VARIANTS
 
     st = settings_of(spec)
-    n = spec.n_points
+    n = spec.n_points if points is None else int(points)
     variants = n / max(1, int(np.asarray(spec.rpm).size))
     grid = n * 0.5e3 if variants <= EAGER_VARIANTS else 0.0
     per_thread = 6 * st.points_per_cycle * 8 + 64e3
@@ -119,9 +120,12 @@ def estimate(spec, *, cores: int, sample_points: int = 6, todo: int | None = Non
     rpm = spec.rpm[_sample_indices(spec.rpm.size, 5)]
     full = settings_of(spec)
     # the sample runs at most 20 + 4 cycles (points of 10^5 cycles would take the
-    # estimate itself hours); the time scales with the cycles run
+    # estimate itself hours); the time scales with the cycles run. It is timed without
+    # Poincare samples (they cost little, benchmarks/bench_poincare.py; 4 recorded cycles
+    # could not hold them: a ValidationError)
     sample = dataclasses.replace(full, settle_cycles=min(full.settle_cycles, 20),
-                                 record_cycles=min(full.record_cycles, 4), max_steps=None)
+                                 record_cycles=min(full.record_cycles, 4), max_steps=None,
+                                 poincare=0)
     if sample.start == "shooting":  # timed by marching the same cycles: a rough proxy of
         sample = dataclasses.replace(sample, start="steady")  # a continued point (n + 3 periods)
     scale = full.total_cycles / sample.total_cycles
