@@ -16,9 +16,9 @@ import pandas as pd
 
 from .interrupt import interruptible
 from .kernel import driver, layout as L
-from .kernel.pack import (check_quasi_static, check_rpm, order_amplitudes, order_columns,
-                          dyte_nan, initial_state, metrics_from_reductions, params_vector,
-                          static_maxima, table_arrays)
+from .kernel.pack import (check_quasi_static, check_rpm, dyte_nan, initial_state,
+                          metrics_from_reductions, order_amplitudes, order_columns, order_slot,
+                          params_vector, static_maxima, table_arrays, whole_periods)
 from .options import SETTLED_TOLERANCE, Settings
 from .schema import HISTORY_INDEX as _HIST_INDEX, HISTORY_UNITS, METRIC_UNITS, OK
 from .schema import STATUS_MESSAGES, STATUS_NAMES
@@ -191,8 +191,8 @@ def _ok_point_metrics(system: GearSystem, settings: Settings, red: np.ndarray) -
         return m  # no order sums
     names, ia, ib, half, below = _order_layout(settings.orders, settings.points_per_cycle)
     window = round(n / settings.points_per_cycle)
-    keep_whole = _whole_periods(window, system.mesh.period, half=False)
-    keep_half = _whole_periods(window, system.mesh.period, half=True)
+    keep_whole = _whole_periods(window, float(system.mesh.period), half=False)
+    keep_half = _whole_periods(window, float(system.mesh.period), half=True)
     amp = 2.0 / n * np.hypot(red[ia], red[ib])
     keep = below & np.where(half, keep_half, keep_whole)
     m.update(zip(names, np.where(keep, amp, np.nan).tolist()))
@@ -208,21 +208,19 @@ def _order_layout(orders: int, ppc: int):
     for col, _, order in order_columns(orders):
         h = int(round(2 * order))
         names.append(col)
-        ia.append(L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2))
+        ia.append(order_slot(col, order))
         half.append(h % 2 == 1)
         below.append(order < ppc / 2)
     ia = np.array(ia)
     return tuple(names), ia, ia + 1, np.array(half), np.array(below)
 
 
+@functools.lru_cache(maxsize=256)
 def _whole_periods(window_cycles: int, period: float, half: bool) -> bool:
-    """:func:`dytem_fast.kernel.pack.whole_periods` of one row."""
-    period = float(period)
-    whole = abs(period - round(period)) < 1e-9
-    p = int(round(period)) if whole else 1
-    if half and p % 2 == 1:
-        p = 2 * p
-    return whole and window_cycles % p == 0
+    """:func:`dytem_fast.kernel.pack.whole_periods` of one row (cached: a point's window
+    and its table's period repeat from call to call, and numpy on scalars costs more
+    than the rest of the metrics)."""
+    return bool(whole_periods(np.int64(window_cycles), np.array([period]), half)[0])
 
 
 def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:

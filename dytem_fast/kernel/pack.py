@@ -227,6 +227,13 @@ def order_columns(orders: int) -> list[tuple[str, str, float]]:
     return cols
 
 
+def order_slot(col: str, order: float) -> int:
+    """The reduction slot of an order-amplitude column's real sum (its imaginary sum is
+    the next slot): per half order h/2 four slots, DTE re, im, then mesh force re, im."""
+    h = int(round(2 * order))
+    return L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2)
+
+
 def order_units(orders: int) -> dict[str, str]:
     return {name: unit for name, unit, _ in order_columns(orders)}
 
@@ -269,7 +276,7 @@ def order_amplitudes(red: np.ndarray, settings: "Settings", period: np.ndarray,
     keep_half = ok & whole_periods(window_cycles, period, half=True)
     for col, _, order in order_columns(orders):
         h = int(round(2 * order))
-        o = L.R_ORD0 + 4 * (h - 1) + (0 if col.startswith("dte") else 2)
+        o = order_slot(col, order)
         with np.errstate(invalid="ignore", divide="ignore"):
             amp = 2.0 / n * np.hypot(red[:, o], red[:, o + 1])
         keep = (keep_half if h % 2 else keep_whole) & (order < settings.points_per_cycle / 2)
