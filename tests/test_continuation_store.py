@@ -7,17 +7,16 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 from dytem_fast import store
 from dytem_fast.config import load_sweep
 from dytem_fast.continuation import continuation_sweep
-from dytem_fast.results import read_results, table_digest
+from dytem_fast.results import read_results
 from dytem_fast.storage.parts import part_ok
 from dytem_fast.store import run_sweep
 
-from ctrl_c import ctrl_c_then_resume
+from store_checks import ctrl_c_then_resume, data_digest
 from test_store import Interrupt, interrupt_after
 
 #: six lines (damping ratios) of five speeds across System A's fold (DYTE: about 0.5 s a
@@ -46,15 +45,6 @@ def write(tmp_path, name="lines"):
     path = tmp_path / f"{name}.toml"
     path.write_text(LINES.format(out=out.as_posix()))
     return path, out
-
-
-def data_digest(path) -> str:
-    """The data checksum the store recorded for the merged table (every column's values,
-    NaN positions and types), checked against the data themselves."""
-    table = pq.read_table(path)
-    meta = json.loads(table.schema.metadata[b"dytem_fast"])
-    assert table_digest(table)[0] == meta["data_sha256"]
-    return meta["data_sha256"]
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +99,7 @@ def test_in_process_interrupt_keeps_whole_lines_and_resume_is_bit_identical(tmp_
 
 
 def _ctrl_c_then_resume(tmp_path, extra: list[str]):
-    """Ctrl-C once a part is written, then `--resume` (:func:`ctrl_c.ctrl_c_then_resume`):
+    """Ctrl-C once a part is written, then `--resume` (:func:`store_checks.ctrl_c_then_resume`):
     the output."""
     path, out = write(tmp_path)
     stdout = ctrl_c_then_resume(path, store.staging_dir(out), N_LINES, N_RPM, extra)

@@ -7,13 +7,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 from dytem_fast import store, sweep
 from dytem_fast.backends.jobs import MarchJob, job_of
 from dytem_fast.config import load_sweep
-from dytem_fast.results import read_results, table_digest
+from dytem_fast.results import read_results
 from dytem_fast.storage.estimate import estimate, memory_estimate
 from dytem_fast.storage.layout import MANIFEST, staging_dir
 from dytem_fast.storage.manifest import validate_manifest
@@ -21,7 +20,7 @@ from dytem_fast.storage.parts import part_ok
 from dytem_fast.storage.verify import verify
 from dytem_fast.store import ConfirmationRequired, run_sweep
 
-from ctrl_c import ctrl_c_then_resume
+from store_checks import ctrl_c_then_resume, data_digest
 from test_store import Interrupt, interrupt_after
 
 #: System B across its 7600 rpm peak, two mesh damping ratios (two variants), up and
@@ -50,15 +49,6 @@ def write(tmp_path, name="chains", march="both"):
     path = tmp_path / f"{name}.toml"
     path.write_text(CHAINS.format(out=out.as_posix()).replace('"both"', f'"{march}"'))
     return path, out
-
-
-def data_digest(path) -> str:
-    """The data checksum the store recorded for the merged table, checked against the
-    data themselves."""
-    table = pq.read_table(path)
-    meta = json.loads(table.schema.metadata[b"dytem_fast"])
-    assert table_digest(table)[0] == meta["data_sha256"]
-    return meta["data_sha256"]
 
 
 def in_memory(path):
@@ -147,7 +137,7 @@ def test_in_process_interrupt_keeps_whole_chains_and_resume_is_bit_identical(tmp
 
 
 def _ctrl_c_then_resume(tmp_path, extra: list[str]):
-    """Ctrl-C once a part is written, then `--resume` (:func:`ctrl_c.ctrl_c_then_resume`):
+    """Ctrl-C once a part is written, then `--resume` (:func:`store_checks.ctrl_c_then_resume`):
     the output."""
     path, out = write(tmp_path)
     stdout = ctrl_c_then_resume(path, staging_dir(out), N_CHAINS, N_RPM, extra)

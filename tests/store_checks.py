@@ -1,14 +1,29 @@
-"""Ctrl-C as a terminal sends it, for the resume tests of the sweep kinds
-(test_continuation_store, test_march_store)."""
+"""Checks shared by the store tests of the sweep kinds (test_continuation_store,
+test_march_store): the data checksum of a merged output, and Ctrl-C as a terminal sends
+it, then ``--resume``."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from dytem_fast.results import table_digest
+
+
+def data_digest(path) -> str:
+    """The data checksum the store recorded for the merged table (every column's values,
+    NaN positions and types), checked against the data themselves."""
+    table = pq.read_table(path)
+    meta = json.loads(table.schema.metadata[b"dytem_fast"])
+    assert table_digest(table)[0] == meta["data_sha256"]
+    return meta["data_sha256"]
 
 
 def ctrl_c_then_resume(path: Path, staging: Path, parts_total: int, chunk_points: int,
