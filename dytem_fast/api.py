@@ -31,6 +31,35 @@ def _run_settings(given: dict, names=SETTING_NAMES) -> dict:
     return {name: given[name] for name in names if name in given}
 
 
+#: the run settings that simulate() takes, in order (all but the sweep-only ones)
+_SIMULATE_SETTINGS = tuple(n for n in SETTING_NAMES if n not in SWEEP_ONLY_SETTINGS)
+#: the validated Settings of recent simulate() calls, by their arguments (:func:`_point_settings`)
+_SETTINGS: dict = {}
+_SETTINGS_KEPT = 256
+
+
+def _point_settings(given: dict) -> Settings:
+    """``Settings`` of simulate()'s arguments (its ``locals()``), remembered by the
+    arguments' types and values: the checks of every run setting cost about 11 us,
+    several per cent of a short point, and a loop over speeds repeats the same
+    arguments. Settings are frozen, so one instance serves every call with equal
+    arguments; the types are part of the key (True is not 1, numpy floats are not
+    floats). Arguments that cannot be hashed, and arguments that do not validate (their
+    ValidationError is raised each time), are not remembered."""
+    values = tuple(map(given.__getitem__, _SIMULATE_SETTINGS))
+    try:
+        key = (values, tuple(map(type, values)))
+        found = _SETTINGS.get(key)
+    except TypeError:  # an unhashable value: validate it as given
+        return Settings(**_run_settings(given))
+    if found is None:
+        found = Settings(**_run_settings(given))
+        if len(_SETTINGS) >= _SETTINGS_KEPT:
+            _SETTINGS.clear()
+        _SETTINGS[key] = found
+    return found
+
+
 def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str = "dytem",
              start: str = "steady", settle_cycles: int = 100, record_cycles: int = 20,
              points_per_cycle: int = 50, solver: str = "adaptive", rtol: float = 1e-6,
@@ -74,7 +103,7 @@ def simulate(system: GearSystem, rpm: float, *, method: str = "ste", model: str 
       1.5, ..., ``orders`` over the recording window (``dte_order_1``, ``force_order_1_5``,
       ...: :func:`dytem_fast.kernel.pack.order_amplitudes`); 0 for none.
     """
-    settings = Settings(**_run_settings(locals()))
+    settings = _point_settings(locals())
     if settings.start == "shooting":  # the periodic steady state by shooting
         return simulate_shooting(system, rpm, settings, history=history, options=shooting)
     return march_point(system, rpm, settings, history=history)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import math
 import threading
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,9 +82,10 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
     :func:`dytem_fast.api.simulate`)."""
     rpm = check_rpm(rpm)
     check_quasi_static(system, rpm, settings)
-    p = params_vector(system, rpm, settings)
-    y0 = initial_state(system, settings)
-    km, xs, period, interp, bps, share, s1, s2, eps = table_arrays(system.mesh)
+    base, y0, tables = point_inputs(system, settings)
+    p = base.copy()
+    p[L.P_FMESH] = system.mesh_frequency(rpm)  # the one entry that depends on the speed
+    km, xs, period, interp, bps, share, s1, s2, eps = tables
     n_rec = settings.record_cycles * settings.points_per_cycle
     hist = np.zeros((n_rec if history else 0, L.N_HIST))
     red = np.zeros(settings.reduction_size)
@@ -102,6 +104,39 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
     metrics["message"] = STATUS_MESSAGES[status]
     rows = int(min(n_rec, red[L.R_N])) if status == OK else int(red[L.R_N])
     return Response(system, rpm, settings, metrics, hist[:rows] if history else None)
+
+
+#: system -> {(method, model, start): (parameter vector less its speed, y0, tables)}, the
+#: kernel inputs of :func:`point_inputs`; weak keys, so a system dropped by the caller
+#: is dropped here too
+_INPUTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def point_inputs(system: GearSystem, settings: Settings) -> tuple:
+    """(parameter vector with the mesh frequency of 1 rpm, initial state, mesh tables) of
+    ``system`` under ``settings`` (:func:`~dytem_fast.kernel.pack.params_vector`,
+    :func:`~dytem_fast.kernel.pack.initial_state`, :func:`~dytem_fast.kernel.pack.table_arrays`),
+    read-only. Only the mesh frequency of the parameter vector depends on the speed, so the
+    caller copies the vector and sets ``P_FMESH``.
+
+    Cached per system (a frozen :class:`GearSystem` with a frozen mesh table: its
+    identity fixes its content) and per method, model and start, the only settings these
+    inputs read: they cost about 17 us a call of numpy on 12- and 34-element arrays,
+    several per cent of a short point. Other system types are not cached."""
+    key = (settings.method, settings.model, settings.start)
+    cacheable = type(system) is GearSystem
+    if cacheable:
+        found = _INPUTS.get(system)
+        if found is not None and key in found:
+            return found[key]
+    p = params_vector(system, 1.0, settings)
+    y0 = initial_state(system, settings)
+    p.flags.writeable = False
+    y0.flags.writeable = False
+    inputs = (p, y0, table_arrays(system.mesh))
+    if cacheable:
+        _INPUTS.setdefault(system, {})[key] = inputs
+    return inputs
 
 
 #: attempted-step budgets up to this run in the calling thread, not through
@@ -189,13 +224,15 @@ def _ok_point_metrics(system: GearSystem, settings: Settings, red: np.ndarray) -
     }
     if settings.orders == 0 or red.size < settings.reduction_size:
         return m  # no order sums
-    names, ia, ib, half, below = _order_layout(settings.orders, settings.points_per_cycle)
-    window = round(n / settings.points_per_cycle)
-    keep_whole = _whole_periods(window, float(system.mesh.period), half=False)
-    keep_half = _whole_periods(window, float(system.mesh.period), half=True)
-    amp = 2.0 / n * np.hypot(red[ia], red[ib])
-    keep = below & np.where(half, keep_half, keep_whole)
-    m.update(zip(names, np.where(keep, amp, np.nan).tolist()))
+    orders, ppc = settings.orders, settings.points_per_cycle
+    names, keep = _order_keep(orders, ppc, round(n / ppc), system.mesh.period)
+    # the order sums: per half order DTE re, im, force re, im (order_slot); |.| in one
+    # numpy call, in that order: DTE of the half order, its force, the next half order...
+    sums = red[L.R_ORD0:L.R_ORD0 + 8 * orders]
+    mag = np.hypot(sums[0::2], sums[1::2]).tolist()
+    scale = 2.0 / n  # numpy's 2.0 / n * hypot: the same product, element by element
+    amp = mag[0::2] + mag[1::2]  # the columns' order: every DTE order, then every force order
+    m.update(zip(names, [scale * a if k else math.nan for a, k in zip(amp, keep)]))
     return m
 
 
@@ -216,18 +253,61 @@ def _order_layout(orders: int, ppc: int):
 
 
 @functools.lru_cache(maxsize=256)
-def _whole_periods(window_cycles: int, period: float, half: bool) -> bool:
-    """:func:`dytem_fast.kernel.pack.whole_periods` of one row (cached: a point's window
-    and its table's period repeat from call to call, and numpy on scalars costs more
-    than the rest of the metrics)."""
-    return bool(whole_periods(np.int64(window_cycles), np.array([period]), half)[0])
+def _order_keep(orders: int, ppc: int, window_cycles: int, period: float) -> tuple:
+    """(names, keep) of the order-amplitude columns, in :func:`_order_layout`'s order:
+    whether each has a value, i.e. its order is below the Nyquist order and the window
+    holds a whole number of its periods (:func:`dytem_fast.kernel.pack.whole_periods`).
+    Cached: a point's window and its table's period repeat from call to call, and numpy
+    on scalars costs more than the rest of the metrics."""
+    names, ia, ib, half, below = _order_layout(orders, ppc)
+    # the order sums' layout that _ok_point_metrics reads by slices
+    assert ia.tolist() == [L.R_ORD0 + 4 * (i % (2 * orders)) + 2 * (i >= 2 * orders)
+                           for i in range(4 * orders)]
+    keep = {h: bool(whole_periods(np.int64(window_cycles), np.array([float(period)]), h)[0])
+            for h in (False, True)}
+    return names, tuple(bool(b) and keep[bool(h)] for h, b in zip(half, below))
 
 
 def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
     """The first ``rows`` rows of a kernel history array as ``Response.history`` (its own
-    copy of the data)."""
+    copy of the data): float64 columns, ``regime`` as int8, columns in
+    :data:`HISTORY_UNITS` order, a RangeIndex, the units in ``attrs["units"]``.
+
+    Built from its two blocks where pandas has ``pandas.api.internals.create_dataframe_from_blocks``
+    (pandas >= 3.0): the dict-of-columns constructor spends about 0.27 ms a table on
+    type inference, per-column checks and block consolidation, the blocks 0.03 ms
+    (tests/test_history.py checks that both give the same frame)."""
+    if _from_blocks is None:
+        return history_frame_by_columns(hist, rows)
+    data = hist[:rows]
+    floats = np.ascontiguousarray(data.T[_FLOAT_COLS])  # (columns, rows): a copy, by column
+    regime = data[:, _REGIME_COL].astype(np.int8)[None, :]
+    frame = _from_blocks([(floats, _FLOAT_COLS), (regime, np.array([_REGIME_COL]))],
+                         index=pd.RangeIndex(rows), columns=_history_columns().view())
+    frame.attrs["units"] = dict(HISTORY_UNITS)
+    return frame
+
+
+@functools.cache
+def _history_columns() -> pd.Index:
+    """The history's column labels as pandas infers them from the names (built once: the
+    inference costs about 0.1 ms; each table gets its own view of it, so a table's
+    ``columns.name`` set by a user stays that table's)."""
+    return pd.Index(list(_HIST_INDEX))
+
+
+def history_frame_by_columns(hist: np.ndarray, rows: int) -> pd.DataFrame:
+    """:func:`history_frame` by pandas' dict-of-columns constructor (any pandas)."""
     cols = {name: hist[:rows, idx].copy() for name, idx in _HIST_INDEX.items()}
     cols["regime"] = cols["regime"].astype(np.int8)
     frame = pd.DataFrame(cols, copy=False)
     frame.attrs["units"] = dict(HISTORY_UNITS)
     return frame
+
+
+try:  # pandas >= 3.0: a frame from its blocks, no inference (history_frame)
+    from pandas.api.internals import create_dataframe_from_blocks as _from_blocks
+except ImportError:  # older pandas: the dict-of-columns constructor
+    _from_blocks = None
+_REGIME_COL = _HIST_INDEX["regime"]
+_FLOAT_COLS = np.array([i for i in range(len(_HIST_INDEX)) if i != _REGIME_COL])
