@@ -112,13 +112,16 @@ def test_remembered_inputs_give_the_first_calls_results():
 
 def test_inputs_are_dropped_with_their_system():
     import gc
+    import weakref
 
     system = ozguven1991("E")
     simulate(system, 9000, **SHORT, history=False)
-    n = len(_INPUTS)
+    assert system in _INPUTS
+    gone = weakref.ref(system)
     del system
     gc.collect()
-    assert len(_INPUTS) == n - 1
+    assert gone() is None  # the memo does not keep it alive
+    assert all(key is not None for key in _INPUTS.keys())
 
 
 # ----------------------------------------------------------------- the history table
