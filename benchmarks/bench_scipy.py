@@ -21,8 +21,11 @@ Fairness (same work, same accuracy target):
   timed both with its default switch location and with ``locate_switches=False`` (the
   same treatment as scipy);
 * the kernel is timed end to end through :func:`dytem_fast.simulate` (Python set-up,
-  history DataFrame included); its JIT compile / cache load is excluded here and reported
-  separately (and by ``bench_startup``), as is the compile time of the user's jitted RHS.
+  history kept as the kernel's array), and again with the history's pandas table built
+  (``Response.history``); simulate()'s fixed cost (the call less its kernel call) is
+  tabled apart, for repeated calls and for the first call of a system; its JIT compile /
+  cache load is excluded here and reported separately (and by ``bench_startup``), as is
+  the compile time of the user's jitted RHS.
 
 Accuracy: both against a tight reference (scipy DOP853 with the jitted RHS at
 rtol 1e-10, atol 1e-15, same segmentation): error of the maximum mesh force (/ W0) and of
@@ -32,6 +35,7 @@ the same reference, point by point over the recording window.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -40,7 +44,7 @@ from numba import njit
 from scipy.integrate import DOP853, LSODA, RK45, solve_ivp
 
 import _common as C
-from dytem_fast import simulate
+from dytem_fast import api, simulate
 from dytem_fast.presets import ozguven1991
 
 REF_RTOL, REF_ATOL = 1e-10, 1e-15
@@ -377,6 +381,31 @@ def kernel_run(system, rpm, settle, record, rtol, atol, locate=True, repeat=3):
                 events=m["located_switches"])
 
 
+def fixed_cost(system, rpm, settle, record, rtol, atol, repeat=5) -> dict:
+    """simulate()'s fixed cost: the call less its kernel call (``KernelTimer``), CPU
+    seconds, best of ``repeat``. ``again``: the same system and arguments as the call
+    before, as in :func:`kernel_run` and in a loop over speeds (nothing simulate()
+    remembers depends on the speed). ``first``: a new system object (``dataclasses.replace``,
+    the same mesh table) and simulate()'s memo of validated settings emptied, so the call
+    validates its arguments and packs the system again. ``table``: building
+    ``Response.history`` afterwards."""
+    best = dict(first=math.inf, again=math.inf, table=math.inf)
+    for _ in range(max(1, repeat)):
+        fresh = dataclasses.replace(system)
+        api._SETTINGS.clear()
+        for label in ("first", "again"):
+            with C.KernelTimer(CLOCK) as kt:
+                t0 = CLOCK()
+                r = simulate(fresh, rpm, settle_cycles=settle, record_cycles=record, rtol=rtol,
+                             atol=atol, history=True)
+                t1 = CLOCK()
+            best[label] = min(best[label], t1 - t0 - kt.seconds)
+        t0 = CLOCK()
+        r.history
+        best["table"] = min(best["table"], CLOCK() - t0)
+    return best
+
+
 def main(quick: bool = False) -> C.Report:
     rep = C.Report("scipy", "Kernel vs scipy.integrate.solve_ivp (same equations, same work)", quick)
     if quick:
@@ -402,7 +431,7 @@ def main(quick: bool = False) -> C.Report:
     numba_first = time.perf_counter() - t0
     rep.data.update(kernel_first_call_s=kernel_first, user_numba_rhs_first_call_s=numba_first)
 
-    rows, acc_rows, xcheck_rows = [], [], []
+    rows, acc_rows, xcheck_rows, fixed_rows = [], [], [], []
     sp_py, sp_nb, sp_e2e, sp_table, acc_ok = [], [], [], [], []
     for name, rpm in cases:
         system = ozguven1991(name)
@@ -461,6 +490,12 @@ def main(quick: bool = False) -> C.Report:
                     "RK45 rejected %": 100 * runs["scipy RK45 numba"]["rejected"]
                     / (runs["scipy RK45 numba"]["steps"] + runs["scipy RK45 numba"]["rejected"])})
         acc_rows.append(row)
+        fc = fixed_cost(system, rpm, settle, record, rtol, atol, repeat=repeat + 2)
+        fixed_rows.append({"system": name, "rpm": rpm, "kernel call ms": kt * 1e3,
+                           "fixed cost us, again": fc["again"] * 1e6,
+                           "... first call of a system": fc["first"] * 1e6,
+                           "history table us": fc["table"] * 1e6,
+                           "scipy RK45 python ms": py * 1e3})
         # cross-check: independent RHS vs kernel at the reference tolerance
         same = ker_ref["w"].size == ref["w"].size
         dw = float(np.max(np.abs(ker_ref["w"] - ref["w"])) / w0) if same else math.nan
@@ -476,6 +511,11 @@ def main(quick: bool = False) -> C.Report:
               f"errors against scipy DOP853 at rtol {REF_RTOL:g}", rows)
     rep.table("Speed-up of the kernel (run_point; and simulate() end to end) and accuracy at equal tolerance "
               "(err = max(|d max W|/W0, |d DF|) against the tight reference)", acc_rows)
+    rep.table("simulate()'s fixed cost: the call less its kernel call (CPU, best of repeats); "
+              "'again': the same system and arguments as the call before (the timed runs above, "
+              "a loop over speeds); 'first call': a new system object (same mesh table) with "
+              "the memo of validated settings emptied; the history's pandas table built after",
+              fixed_rows)
     rep.table("Cross-check of the independent user-side RHS against the kernel (both at rtol "
               f"{REF_RTOL:g}, atol {REF_ATOL:g}): mesh force at every output of the recording window",
               xcheck_rows)
