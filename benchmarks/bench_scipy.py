@@ -406,6 +406,59 @@ def fixed_cost(system, rpm, settle, record, rtol, atol, repeat=5) -> dict:
     return best
 
 
+def fixed_cost_parts(name, rpm, settle, record, loops=2000) -> list[dict]:
+    """simulate()'s fixed cost by part: each part of a call, called ``loops`` times in a
+    loop (CPU per call, best of 3), with what it stands in for where simulate() remembers
+    something (the validation, the packing) and the dict-of-columns history table that
+    ``Response.history`` replaced. In a loop the parts run with warm caches; inside a
+    call, after the kernel, they cost more (compare the fixed-cost table)."""
+    from dytem_fast.kernel import driver
+    from dytem_fast.kernel.pack import initial_state, params_vector, table_arrays
+    from dytem_fast.options import Settings
+    from dytem_fast.simulation import (Response, history_frame, history_frame_by_columns,
+                                       point_inputs, point_metrics)
+
+    system = ozguven1991(name)
+    given = dict(zip(api._SIMULATE_SETTINGS, (None,) * len(api._SIMULATE_SETTINGS)))
+    given.update({k: v for k, v in simulate.__kwdefaults__.items() if k in given},
+                 settle_cycles=settle, record_cycles=record)
+    kept = {}
+    orig = driver.run_point
+
+    def keep(*args):
+        kept["status"] = orig(*args)
+        kept["red"], kept["hist"] = args[-3], args[-2]
+        return kept["status"]
+
+    driver.run_point = keep
+    try:
+        r = simulate(system, rpm, settle_cycles=settle, record_cycles=record)
+    finally:
+        driver.run_point = orig
+    st, red, status, hist = r.settings, kept["red"], kept["status"], r.history_array
+    parts = [
+        ("settings, remembered (api._point_settings)", lambda: api._point_settings(given)),
+        ("... validated (Settings(**args)), what it stands in for", lambda: Settings(**api._run_settings(given))),
+        ("kernel inputs, remembered (simulation.point_inputs)", lambda: point_inputs(system, st)),
+        ("... packed (params_vector, initial_state, table_arrays)",
+         lambda: (params_vector(system, rpm, st), initial_state(system, st), table_arrays(system.mesh))),
+        ("metrics (simulation.point_metrics)", lambda: point_metrics(system, st, red, status)),
+        ("Response", lambda: Response(system, rpm, st, r.metrics, hist)),
+        ("history table from its blocks (Response.history)", lambda: history_frame(hist, hist.shape[0])),
+        ("... by the dict-of-columns constructor", lambda: history_frame_by_columns(hist, hist.shape[0])),
+    ]
+    rows = []
+    for label, fn in parts:
+        best = math.inf
+        for _ in range(3):
+            t0 = CLOCK()
+            for _ in range(loops):
+                fn()
+            best = min(best, (CLOCK() - t0) / loops)
+        rows.append({"system": name, "rpm": rpm, "part": label, "us a call": best * 1e6})
+    return rows
+
+
 def main(quick: bool = False) -> C.Report:
     rep = C.Report("scipy", "Kernel vs scipy.integrate.solve_ivp (same equations, same work)", quick)
     if quick:
@@ -516,6 +569,10 @@ def main(quick: bool = False) -> C.Report:
               "a loop over speeds); 'first call': a new system object (same mesh table) with "
               "the memo of validated settings emptied; the history's pandas table built after",
               fixed_rows)
+    parts = fixed_cost_parts("C", 8000, settle, record,
+                             loops=500 if quick else 2000)
+    rep.table(f"simulate()'s fixed cost by part (C at 8000 rpm, {settle} + {record} cycles): "
+              "each part called in a loop, CPU per call, best of 3", parts)
     rep.table("Cross-check of the independent user-side RHS against the kernel (both at rtol "
               f"{REF_RTOL:g}, atol {REF_ATOL:g}): mesh force at every output of the recording window",
               xcheck_rows)
