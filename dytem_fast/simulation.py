@@ -25,6 +25,11 @@ from .schema import HISTORY_INDEX as _HIST_INDEX, HISTORY_UNITS, METRIC_UNITS, O
 from .schema import STATUS_MESSAGES, STATUS_NAMES
 from .system import GearSystem
 
+try:  # pandas >= 3.0: a frame from its blocks, no inference (history_frame)
+    from pandas.api.internals import create_dataframe_from_blocks as _from_blocks
+except ImportError:  # older pandas: the dict-of-columns constructor
+    _from_blocks = None
+
 
 @dataclass
 class Response:
@@ -268,6 +273,10 @@ def _order_keep(orders: int, ppc: int, window_cycles: int, period: float) -> tup
     return names, tuple(bool(b) and keep[bool(h)] for h, b in zip(half, below))
 
 
+_REGIME_COL = _HIST_INDEX["regime"]
+_FLOAT_COLS = np.array([i for i in range(len(_HIST_INDEX)) if i != _REGIME_COL])
+
+
 def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
     """The first ``rows`` rows of a kernel history array as ``Response.history`` (its own
     copy of the data): float64 columns, ``regime`` as int8, columns in
@@ -276,7 +285,8 @@ def history_frame(hist: np.ndarray, rows: int) -> pd.DataFrame:
     Built from its two blocks where pandas has ``pandas.api.internals.create_dataframe_from_blocks``
     (pandas >= 3.0): the dict-of-columns constructor spends about 0.27 ms a table on
     type inference, per-column checks and block consolidation, the blocks 0.03 ms
-    (tests/test_history.py checks that both give the same frame)."""
+    (``benchmarks/bench_scipy.py``, its fixed cost by part);
+    tests/test_simulation_fixed_cost.py checks that both give the same frame."""
     if _from_blocks is None:
         return history_frame_by_columns(hist, rows)
     data = hist[:rows]
@@ -303,11 +313,3 @@ def history_frame_by_columns(hist: np.ndarray, rows: int) -> pd.DataFrame:
     frame = pd.DataFrame(cols, copy=False)
     frame.attrs["units"] = dict(HISTORY_UNITS)
     return frame
-
-
-try:  # pandas >= 3.0: a frame from its blocks, no inference (history_frame)
-    from pandas.api.internals import create_dataframe_from_blocks as _from_blocks
-except ImportError:  # older pandas: the dict-of-columns constructor
-    _from_blocks = None
-_REGIME_COL = _HIST_INDEX["regime"]
-_FLOAT_COLS = np.array([i for i in range(len(_HIST_INDEX)) if i != _REGIME_COL])
