@@ -148,3 +148,16 @@ def test_history_frames_do_not_share_what_a_caller_may_change():
     assert b.columns.name is None and b.attrs["units"]["time"] == "s"
     assert b.loc[0, "time"] == r.history_array[0, 0] != -1.0
     assert history_frame(r.history_array, 5).columns.name is None
+
+
+def test_history_without_the_block_constructor(monkeypatch):
+    """pandas < 3.0 has no pandas.api.internals.create_dataframe_from_blocks: the table
+    is then the dict-of-columns constructor's, the same frame."""
+    from dytem_fast import simulation
+
+    r = simulate(ozguven1991("C"), 12000, **SHORT)
+    fast = history_frame(r.history_array, r.history_array.shape[0])
+    monkeypatch.setattr(simulation, "_from_blocks", None)
+    s = simulate(ozguven1991("C"), 12000, **SHORT)
+    pd.testing.assert_frame_equal(s.history, fast, check_exact=True)
+    assert s.history.attrs == fast.attrs
