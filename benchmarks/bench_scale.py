@@ -8,7 +8,10 @@ stub (:class:`StubKernel`: every point returns at once with status ok), and
 rebuilds the mesh), ``variants`` system variants x ``speeds`` speeds, written as Parquet
 parts and merged as usual. Measured, in a fresh client interpreter: the seconds until
 the first task is submitted (grid build and hash), the client's CPU per task after
-that, the scheduler's tasks per CPU second, the pickled bytes of a task's arguments
+that (less its idle rate: CPU per second of a client that only waits, measured before
+the run, as the scheduler's is; the raw figure is reported beside it), Dask's own
+floor (the same number of no-op tasks returning a part's bytes through the same
+cluster, nothing written), the scheduler's tasks per CPU second, the pickled bytes of a task's arguments
 (client side, the first tasks), the client's peak resident memory, the part count and
 the bytes on disk. From them a projection of the 1e7-point, 1e5-variant sweep on 100
 nodes x 32 cores: the compute (per-point CPU of System C, measured below or the
@@ -169,6 +172,8 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
             real_on_part(self, i, data)
             t = os.times()
             calls["cpu_last"] = t.user + t.system
+            calls["t_last"] = time.perf_counter()
+            calls["part_bytes"] = len(data)
 
         store._Book.on_part = on_part
         from dytem_fast.config import load_sweep
@@ -179,6 +184,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
         idle0 = sum(sp.cpu_times()[:2])
         time.sleep(2.0)  # the scheduler's own CPU rate while idle (heartbeats), subtracted
         idle_rate = (sum(sp.cpu_times()[:2]) - idle0) / 2.0
+        client_idle = client_idle_rate(address)
         s_cpu0 = sum(sp.cpu_times()[:2])
         try:
             with open("/proc/self/clear_refs", "w") as f:
@@ -198,6 +204,8 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
         setup_cpu = calls["cpu_first"] - (c0.user + c0.system)
         loop_cpu = calls["cpu_last"] - calls["cpu_first"]  # submitting, taking, writing parts
         tasks = calls["n"]
+        loop_wall = calls["t_last"] - calls["first"]
+        floor = dask_floor(address, tasks, calls["part_bytes"], workers)
         size = _du(summary.path)
         import pyarrow.parquet as pq
         from dytem_fast.results import read_metadata
@@ -214,7 +222,9 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 "client_rss_before": rss0, "client_peak": peak, "bytes_on_disk": size,
                 "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta,
                 "spec_bytes": spec_bytes, "submit_batches": calls["batches"],
-                "client_peak_ready": calls.get("rss_first", 0)}
+                "client_peak_ready": calls.get("rss_first", 0), "loop_wall_s": loop_wall,
+                "client_idle_core": client_idle, "part_bytes": calls["part_bytes"],
+                "floor": floor}
     finally:
         for p in (work, sched):
             if p is not None:
@@ -226,6 +236,74 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 except subprocess.TimeoutExpired:
                     p.kill()
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _cpu() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+def client_idle_rate(address: str, seconds: float = 3.0) -> float:
+    """Cores a connected client uses while it only waits for a running task, polling as
+    DaskBackend.run does (its event loop's heartbeats and the poll): a cost per second of
+    the run, not per task, subtracted from the client's CPU per task as the scheduler's
+    idle rate is from its own (on this 2-core machine shared by the workers, a dry run's
+    tasks finish at tens a second, so a per-second cost weighs per task far more than on
+    a cluster)."""
+    import distributed
+    from dytem_fast.backends.dask import POLL_S
+
+    with distributed.Client(address) as c:
+        fut = c.submit(time.sleep, seconds, pure=False)
+        ac = distributed.as_completed([fut])
+        c0, t0 = _cpu(), time.perf_counter()
+        while not ac.next_batch(block=False):
+            time.sleep(POLL_S)
+        return (_cpu() - c0) / (time.perf_counter() - t0)
+
+
+def _noop_part(i, size):
+    return b"\0" * size
+
+
+def dask_floor(address: str, tasks: int, part_bytes: int, workers: int) -> dict:
+    """Dask's own client cost per task through the same cluster: ``tasks`` no-op tasks
+    each returning ``part_bytes`` bytes (a part's size), submitted in a window of twice
+    the workers by client.map batches and gathered in batches as they complete, as
+    DaskBackend.run does, with nothing written (client CPU less its idle rate)."""
+    import distributed
+
+    with distributed.Client(address) as c:
+        idle = client_idle_rate(address, 2.0)
+        pending = list(range(tasks))[::-1]
+        live: set = set()
+        ac = distributed.as_completed()
+        c0, t0 = _cpu(), time.perf_counter()
+
+        def fill():
+            room = 2 * workers + 2 - len(live)
+            batch = [pending.pop() for _ in range(min(room, len(pending)))]
+            if batch:
+                futs = c.map(_noop_part, batch, size=part_bytes, key=[f"floor-{i}" for i in batch],
+                             pure=False)
+                live.update(futs)
+                ac.update(futs)
+
+        fill()
+        while live:
+            done = ac.next_batch(block=False)
+            if not done:
+                time.sleep(0.02)
+                continue
+            c.gather(done)
+            for f in done:
+                live.discard(f)
+                f.release()
+            fill()
+        cpu, wall = _cpu() - c0, time.perf_counter() - t0
+    return {"tasks": tasks, "wall_s": wall, "cpu_s": cpu, "idle_core": idle,
+            "ms_per_task": 1e3 * max(0.0, cpu - idle * wall) / tasks,
+            "raw_ms_per_task": 1e3 * cpu / tasks}
 
 
 def run_dry(variants: int, speeds: int, workers: int) -> dict:
@@ -253,7 +331,8 @@ def projection(dry: dict, point_cpu_s: float, *, points=10 ** 7, variants=10 ** 
     and the scheduler's, as measured in the dry run."""
     cp = cluster_chunking(points, threads, point_cpu_s)
     tasks = math.ceil(points / cp)
-    client_per_task = dry["loop_cpu_s"] / dry["tasks"]
+    client_per_task = max(0.0, dry["loop_cpu_s"] - dry.get("client_idle_core", 0.0)
+                          * dry.get("loop_wall_s", 0.0)) / dry["tasks"]
     sched_per_task = dry["scheduler_cpu_s"] / dry["tasks"]
     setup = dry["setup_s"] * variants / dry["variants"]
     compute = points * point_cpu_s / threads
@@ -348,11 +427,15 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
     workers = workers or (2 if quick else 16)
     dry = run_dry(variants, speeds, workers)
     tasks = dry["tasks"]
-    client_ms = 1e3 * dry["loop_cpu_s"] / tasks
+    raw_client_ms = 1e3 * dry["loop_cpu_s"] / tasks
+    client_ms = 1e3 * max(0.0, dry["loop_cpu_s"] - dry["client_idle_core"] * dry["loop_wall_s"]) / tasks
     closing = dry["client_cpu_s"] - dry["setup_cpu_s"] - dry["loop_cpu_s"]
     rows = [{"points": dry["points"], "variants": variants, "worker processes": workers,
              "tasks": tasks, "parts": dry["parts"], "setup s (to first task)": dry["setup_s"],
-             "client CPU ms / task": client_ms, "client merge + tally CPU s": closing,
+             "client CPU ms / task": client_ms, "raw (idle included)": raw_client_ms,
+             "client idle cores": dry["client_idle_core"],
+             "dask floor ms / task": dry["floor"]["ms_per_task"],
+             "client merge + tally CPU s": closing,
              "scheduler tasks / CPU s": tasks / max(dry["scheduler_cpu_s"], 1e-9),
              "task kB": dry["task_bytes"] / 1e3,
              "grid spec kB (once a worker)": dry.get("spec_bytes", 0) / 1e3,

@@ -388,11 +388,22 @@ class _Book:
 
         path = write_bytes_atomic(data, self.staging / self.plan.part_name(i))
         entry = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
-                 "rows": _part_rows(data)}
+                 "rows": self._rows(i, data)}
         with self.lock:
             self.entries[path.name] = entry
         self.save()
         self.computed += 1
+
+    def _rows(self, i: int, data: bytes) -> int:
+        """The manifest's row count of part ``i``: a grid's is its chunk's points, as the
+        manifest's check requires (the part's own rows are checked against its grid
+        rows before it is kept or merged, :func:`check_part`), so its footer is not
+        parsed on the client's loop (0.3-0.9 ms a part, issue 17); a continuation's (a
+        row per branch) is read from the footer."""
+        if self.plan.kind == "grid":
+            first, end = self.plan.span(i)
+            return end - first
+        return _part_rows(data)
 
 
 def _drop_strays(staging: Path, plan: Plan, entries: dict) -> None:

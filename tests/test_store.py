@@ -409,3 +409,57 @@ def test_cluster_chunking_follows_the_cluster_and_the_task_time():
     assert cp(2 * 10 ** 7, 3200, 1e-4, max_parts=1000) == 20_000  # the cap on parts
     assert math.ceil(10 ** 7 / cp(10 ** 7, 10 ** 5, 2.3e-3)) <= MAX_PARTS
     assert cp(5, 64, 1.0) == 1
+
+
+def _tally_by_pandas(output):
+    """The closing tally as the whole table in pandas says it (the reference)."""
+    df = read_results(output) if output.is_dir() else pd.read_parquet(output)
+    bad = df[df["status"].astype(str) != "ok"]
+    failures = [{"point": int(r.point), "system": str(r.system), "rpm": float(r.rpm),
+                 "status": str(r.status), "message": str(r.message)} for r in bad.head(5).itertuples()]
+    return len(df), len(bad), int((~df["settled"].astype(bool)).sum()), failures
+
+
+@pytest.mark.parametrize("layout", ["file", "dataset"])
+def test_streamed_tally_equals_the_whole_table(tmp_path, layout):
+    """Issue 17: the closing tally, streamed file by file and batch by batch in pyarrow,
+    counts what the whole table in pandas counts: rows, failed (a missing status too),
+    unsettled, and the first five failures in grid order, across parts."""
+    import pyarrow as pa
+
+    from dytem_fast.storage.merge import _tally
+
+    rng = np.random.default_rng(17)
+    n = 3000
+    status = rng.choice(["ok", "ok", "ok", "max_steps", "diverged"], n).astype(object)
+    status[[5, 2500]] = None
+    cats = pa.array(status).dictionary_encode()
+    table = pa.table({"point": np.arange(n, dtype=np.int64),
+                      "system": pa.array(["C"] * n).dictionary_encode(),
+                      "rpm": rng.uniform(4000, 16000, n),
+                      "status": cats,
+                      "message": [f"m{i}" if s not in ("ok", None) else "" for i, s in enumerate(status)],
+                      "settled": rng.random(n) > 0.3})
+    if layout == "file":
+        out = tmp_path / "t.parquet"
+        pq.write_table(table, out, row_group_size=700)
+    else:
+        out = tmp_path / "t"
+        out.mkdir()
+        for k, lo in enumerate(range(0, n, 1100)):
+            pq.write_table(table.slice(lo, 1100), out / f"part-{k:06d}-x.parquet", row_group_size=400)
+    got = _tally(out)
+    assert got == _tally_by_pandas(out)
+    assert got[1] > 5 and got[3][0]["point"] == min(i for i, s in enumerate(status) if s != "ok")
+
+
+def test_part_rows_in_the_manifest_equal_the_footers(tiny):
+    """The manifest's row count of a grid's part is its chunk's points (not read from the
+    part's footer on the client's loop, issue 17): what every footer says, the last
+    (short) chunk included."""
+    s = run_sweep(tiny, chunk_points=7, threads=1, layout="dataset")
+    entries = json.loads((s.path / "_manifest.json").read_text())["parts"]
+    assert len(entries) == s.chunks == 4
+    for name, e in entries.items():
+        assert e["rows"] == pq.ParquetFile(s.path / name).metadata.num_rows
+    assert sorted(e["rows"] for e in entries.values()) == [3, 7, 7, 7]

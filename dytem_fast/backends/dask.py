@@ -31,6 +31,7 @@ numpy version differs from the client's (the results would not be the same bits)
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import os
@@ -196,14 +197,18 @@ class DaskBackend:
         # second sweep of the same grid reuses it; a worker that joins later fetches it
         # from a peer); each worker builds only its chunks' variants from it
         [grid_arg] = client.scatter([grid], broadcast=True, hash=True)
-        shared = {"job": job, "grid": grid_arg, "threads": threads, "host_share": self.host_share(),
-                  "client_versions": versions(), "categories": categories}
+        # the arguments every task shares, once per worker as well: given to client.map as
+        # plain keyword arguments they were pickled into every task (the label categories
+        # are pandas Index objects), client CPU per task (issue 17)
+        [shared] = client.scatter([_Shared(job, threads, self.host_share(), versions(),
+                                           categories, identity)], broadcast=True, hash=True)
         order = sorted(todo, key=lambda i: -_rows_cost(grid, plan.rows(i)))
         pending = list(reversed(order))  # popped from the end: costliest first
         futures: dict = {}
-        # results travel with the completion (with_results: gathered by the client's event
-        # loop as tasks finish, not one blocking call each)
-        ac = as_completed(loop=client.loop, with_results=True, raise_errors=False)
+        # the finished futures come back in batches, and each batch's results are fetched
+        # with one gather (one request per worker holding some); with_results=True fetched
+        # every result on its own, most of the client's CPU per task (issue 17)
+        ac = as_completed(loop=client.loop)
         failures: list[tuple[int, BaseException]] = []
 
         def submit(count: int) -> None:
@@ -215,7 +220,7 @@ class DaskBackend:
             spans = [plan.span(i) for i in batch]
             futs = client.map(_chunk_task, batch, [s[0] for s in spans], [s[1] for s in spans],
                               key=[f"dytem-chunk-{plan.key}-{i:06d}" for i in batch],
-                              pure=False, retries=1, identity=identity, **shared)
+                              pure=False, retries=1, grid=grid_arg, shared=shared)
             for i, fut in zip(batch, futs):
                 futures[fut.key] = (i, fut)
             ac.update(futs)
@@ -226,6 +231,9 @@ class DaskBackend:
                 submit(room)
 
         def take(fut, data) -> None:
+            if data is None and fut.status == "pending":  # its result was lost: computed again
+                ac.add(fut)
+                return
             i, _ = futures.pop(fut.key)
             if fut.status != "finished" or not isinstance(data, bytes):
                 try:  # KilledWorker, or an error inside the task
@@ -245,7 +253,7 @@ class DaskBackend:
                 while futures:
                     if interrupted.is_set():
                         raise KeyboardInterrupt
-                    batch = ac.next_batch(block=False)
+                    batch = _with_results(client, ac.next_batch(block=False))
                     if not batch:
                         time.sleep(POLL_S)
                     for fut, data in batch:  # Ctrl-C: no part after the one being written
@@ -265,6 +273,24 @@ class DaskBackend:
             raise IncompleteSweep(f"{len(failures)} chunk(s) failed on the cluster; first: chunk {i} "
                                   f"(grid points {rows[0]}-{rows[-1]}): {type(exc).__name__}: {exc}. "
                                   "The other chunks are written; rerun with --resume to retry.")
+
+
+def _with_results(client, futures: list) -> list[tuple]:
+    """(future, result or None) of finished futures, the results of those that succeeded
+    fetched by one ``Client.gather``; should that fail (a worker holding a result was lost
+    meanwhile: Dask computes it again, or gives up), each is fetched on its own and one
+    that fails is paired with None (:meth:`DaskBackend.run` reports its exception)."""
+    ok = [f for f in futures if f.status == "finished"]
+    try:
+        got = dict(zip((f.key for f in ok), client.gather(ok))) if ok else {}
+    except Exception:
+        got = {}
+        for f in ok:
+            try:
+                got[f.key] = client.gather(f)
+            except Exception:
+                pass
+    return [(f, got.get(f.key)) for f in futures]
 
 
 def _rows_cost(grid, rows) -> float:
@@ -428,17 +454,32 @@ def versions() -> dict:
     return {"dytem_fast": __version__, "numba": numba.__version__, "numpy": numpy.__version__}
 
 
-def _chunk_task(i, start, stop, *, job, grid, threads, host_share, client_versions,
-                categories, identity):
+@dataclasses.dataclass(frozen=True)
+class _Shared:
+    """What every task of a run shares besides the grid (scattered once per worker):
+    the job, the threads asked for, the Dask threads per host, the client's versions,
+    the label categories and the parts' identity."""
+
+    job: object
+    threads: int | None
+    host_share: dict
+    client_versions: dict
+    categories: dict
+    identity: dict
+
+
+def _chunk_task(i, start, stop, *, grid, shared: _Shared):
     """Chunk ``i`` (grid rows [start, stop)) on a worker: its variants built from the
     grid's spec (:meth:`~dytem_fast.sweeper.LazyGrid.chunk`), the same kernel, job and
     part encoding as a local run (:mod:`dytem_fast.backends.jobs`); returns the part's
     Parquet bytes."""
     mine = versions()
-    if mine != client_versions:
-        raise RuntimeError(f"this worker runs {mine}, the client {client_versions}: install the "
-                           "same versions on every worker host (results must be identical)")
+    if mine != shared.client_versions:
+        raise RuntimeError(f"this worker runs {mine}, the client {shared.client_versions}: install "
+                           "the same versions on every worker host (results must be identical)")
     rows = np.arange(start, stop, dtype=np.int64)
-    n = task_threads(threads, host_share)
-    df, extra = job.compute(job.chunk_grid(grid, rows), rows, threads=n, categories=categories)
-    return encode_part(df, {**identity, **extra, "chunk": int(i)})
+    n = task_threads(shared.threads, shared.host_share)
+    job = shared.job
+    df, extra = job.compute(job.chunk_grid(grid, rows), rows, threads=n,
+                            categories=shared.categories)
+    return encode_part(df, {**shared.identity, **extra, "chunk": int(i)})

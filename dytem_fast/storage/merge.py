@@ -173,25 +173,36 @@ def _output_state(output: Path) -> dict | None:
 
 
 def _tally(output: Path) -> tuple[int, int, int, list]:
-    """(rows, failed, unsettled, first failures) of a finished output, streamed by
-    record batch (a few columns of one batch in memory at a time)."""
-    import pyarrow.dataset as ds
+    """(rows, failed, unsettled, first failures) of a finished output, streamed: one file
+    at a time (each opened and closed on its own: a dataset of every part kept its
+    fragments' footers and its read-ahead buffers, +330 MB at the end of a run of 2500
+    parts, about 1 GB at 1e7 rows in 8190 parts: issue 17), one record batch of a few
+    columns at a time, counted by pyarrow (only a batch's failed rows, at most five,
+    become a DataFrame)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
 
-    src = sorted(str(p) for p in output.glob("*.parquet")) if output.is_dir() else str(output)
+    files = sorted(output.glob("*.parquet")) if output.is_dir() else [output]
     cols = ["point", "system", "rpm", "status", "message", "settled"]
     rows = failed = unsettled = 0
     failures: list = []
-    for batch in ds.dataset(src, format="parquet").to_batches(columns=cols, use_threads=False):
-        if not batch.num_rows:
-            continue
-        df = batch.to_pandas()
-        rows += len(df)
-        bad = df[df["status"].astype(str) != "ok"]
-        failed += len(bad)
-        unsettled += int((~df["settled"].astype(bool)).sum())
-        failures += [{"point": int(r.point), "system": str(r.system), "rpm": float(r.rpm),
-                      "status": str(r.status), "message": str(r.message)}
-                     for r in bad.head(5 - len(failures)).itertuples()] if len(failures) < 5 else []
+    for path in files:
+        with pq.ParquetFile(path) as pf:
+            for batch in pf.iter_batches(batch_size=MERGE_ROW_GROUP, columns=cols, use_threads=False):
+                if not batch.num_rows:
+                    continue
+                rows += batch.num_rows
+                # as the rows' strings: a missing status is not "ok"; a missing settled
+                # flag is not settled
+                bad = pc.fill_null(pc.not_equal(batch.column("status").cast(pa.string()), "ok"), True)
+                failed += pc.sum(bad).as_py() or 0
+                unsettled += batch.num_rows - (pc.sum(pc.fill_null(batch.column("settled"), False)).as_py() or 0)
+                if len(failures) < 5 and failed:
+                    df = batch.filter(bad).slice(0, 5 - len(failures)).to_pandas()
+                    failures += [{"point": int(r.point), "system": str(r.system), "rpm": float(r.rpm),
+                                  "status": str(r.status), "message": str(r.message)}
+                                 for r in df.itertuples()]
     return rows, failed, unsettled, failures
 
 
