@@ -205,7 +205,10 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
         loop_cpu = calls["cpu_last"] - calls["cpu_first"]  # submitting, taking, writing parts
         tasks = calls["n"]
         loop_wall = calls["t_last"] - calls["first"]
-        floor = dask_floor(address, tasks, calls["part_bytes"], workers)
+        floor = dask_floor(address, tasks, calls["part_bytes"], workers, client_idle)
+        # at the dry run's task rate (its tasks' mean time on a worker), at most 400 tasks
+        matched = dask_floor(address, min(tasks, 400), calls["part_bytes"], workers, client_idle,
+                             task_s=loop_wall * workers / tasks, tag="-rate")
         size = _du(summary.path)
         import pyarrow.parquet as pq
         from dytem_fast.results import read_metadata
@@ -224,7 +227,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 "spec_bytes": spec_bytes, "submit_batches": calls["batches"],
                 "client_peak_ready": calls.get("rss_first", 0), "loop_wall_s": loop_wall,
                 "client_idle_core": client_idle, "part_bytes": calls["part_bytes"],
-                "floor": floor}
+                "floor": floor, "floor_at_rate": matched}
     finally:
         for p in (work, sched):
             if p is not None:
@@ -262,19 +265,24 @@ def client_idle_rate(address: str, seconds: float = 3.0) -> float:
         return (_cpu() - c0) / (time.perf_counter() - t0)
 
 
-def _noop_part(i, size):
+def _noop_part(i, size, sleep_s=0.0):
+    if sleep_s:
+        time.sleep(sleep_s)
     return b"\0" * size
 
 
-def dask_floor(address: str, tasks: int, part_bytes: int, workers: int) -> dict:
+def dask_floor(address: str, tasks: int, part_bytes: int, workers: int, idle: float,
+               task_s: float = 0.0, tag: str = "") -> dict:
     """Dask's own client cost per task through the same cluster: ``tasks`` no-op tasks
-    each returning ``part_bytes`` bytes (a part's size), submitted in a window of twice
-    the workers by client.map batches and gathered in batches as they complete, as
-    DaskBackend.run does, with nothing written (client CPU less its idle rate)."""
+    each returning ``part_bytes`` bytes (a part's size) after ``task_s`` seconds,
+    submitted in a window of twice the workers by client.map batches and gathered in
+    batches as they complete, as DaskBackend.run does, with nothing written (client CPU
+    less ``idle``, its idle rate). With the dry run's task time, the tasks finish at its
+    rate, so the batches are as small as its were (the cost per task of a batch of one
+    is the largest)."""
     import distributed
 
     with distributed.Client(address) as c:
-        idle = client_idle_rate(address, 2.0)
         pending = list(range(tasks))[::-1]
         live: set = set()
         ac = distributed.as_completed()
@@ -284,8 +292,8 @@ def dask_floor(address: str, tasks: int, part_bytes: int, workers: int) -> dict:
             room = 2 * workers + 2 - len(live)
             batch = [pending.pop() for _ in range(min(room, len(pending)))]
             if batch:
-                futs = c.map(_noop_part, batch, size=part_bytes, key=[f"floor-{i}" for i in batch],
-                             pure=False)
+                futs = c.map(_noop_part, batch, size=part_bytes, sleep_s=task_s,
+                             key=[f"floor{tag}-{i}" for i in batch], pure=False)
                 live.update(futs)
                 ac.update(futs)
 
@@ -434,7 +442,8 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
              "tasks": tasks, "parts": dry["parts"], "setup s (to first task)": dry["setup_s"],
              "client CPU ms / task": client_ms, "raw (idle included)": raw_client_ms,
              "client idle cores": dry["client_idle_core"],
-             "dask floor ms / task": dry["floor"]["ms_per_task"],
+             "dask floor ms / task (no-op, at the run's rate)": dry["floor_at_rate"]["ms_per_task"],
+             "dask floor ms / task (no-op, at once)": dry["floor"]["ms_per_task"],
              "client merge + tally CPU s": closing,
              "scheduler tasks / CPU s": tasks / max(dry["scheduler_cpu_s"], 1e-9),
              "task kB": dry["task_bytes"] / 1e3,

@@ -283,3 +283,43 @@ def test_ctrl_c_after_a_worker_was_restarted(tmp_path):
     assert "Traceback" not in err and "KeyboardInterrupt" not in err and "--resume" in err
     parts = list(staging.glob("part-*.parquet"))
     assert len(parts) < 48 and all(_read_checked(p) for p in parts)  # each passes its data checksum
+
+
+class _Fut:
+    def __init__(self, key, status):
+        self.key, self.status = key, status
+
+
+class _Client:
+    """Gathers a batch, or fails it (a worker holding a result was lost): then each
+    future alone, one of which fails."""
+
+    def __init__(self, lost=()):
+        self.lost, self.calls = set(lost), []
+
+    def gather(self, futs):
+        self.calls.append(futs)
+        if isinstance(futs, list):
+            if self.lost:
+                raise OSError("worker lost")
+            return [f"data-{f.key}".encode() for f in futs]
+        if futs.key in self.lost:
+            raise OSError("worker lost")
+        return f"data-{futs.key}".encode()
+
+
+def test_a_batch_of_results_is_one_gather_and_a_lost_one_is_paired_with_none():
+    """Issue 17: the finished futures of a batch are fetched by one gather; the erred are
+    paired with None (their exception is reported by run); where the batch's gather fails,
+    each is fetched alone and only the one that fails is paired with None (run then waits
+    for it again where Dask computes it anew, else reports it)."""
+    from dytem_fast.backends.dask import _with_results
+
+    futs = [_Fut("a", "finished"), _Fut("b", "error"), _Fut("c", "finished")]
+    c = _Client()
+    assert _with_results(c, futs) == [(futs[0], b"data-a"), (futs[1], None), (futs[2], b"data-c")]
+    assert len(c.calls) == 1
+    c = _Client(lost={"c"})
+    assert _with_results(c, futs) == [(futs[0], b"data-a"), (futs[1], None), (futs[2], None)]
+    assert len(c.calls) == 3
+    assert _with_results(_Client(), []) == []

@@ -193,15 +193,8 @@ class DaskBackend:
         from distributed import as_completed
 
         client = self.client
-        # the grid's spec once per worker, content-addressed (hash=True: a resume or a
-        # second sweep of the same grid reuses it; a worker that joins later fetches it
-        # from a peer); each worker builds only its chunks' variants from it
-        [grid_arg] = client.scatter([grid], broadcast=True, hash=True)
-        # the arguments every task shares, once per worker as well: given to client.map as
-        # plain keyword arguments they were pickled into every task (the label categories
-        # are pandas Index objects), client CPU per task (issue 17)
-        [shared] = client.scatter([_Shared(job, threads, self.host_share(), versions(),
-                                           categories, identity)], broadcast=True, hash=True)
+        grid_arg, shared = self._scatter(grid, _Shared(job, threads, self.host_share(), versions(),
+                                                       categories, identity))
         order = sorted(todo, key=lambda i: -_rows_cost(grid, plan.rows(i)))
         pending = list(reversed(order))  # popped from the end: costliest first
         futures: dict = {}
@@ -267,12 +260,27 @@ class DaskBackend:
                 if left:
                     client.cancel(left)
         if failures:
-            failures.sort(key=lambda f: f[0])
-            i, exc = failures[0]
-            rows = plan.rows(i)
-            raise IncompleteSweep(f"{len(failures)} chunk(s) failed on the cluster; first: chunk {i} "
-                                  f"(grid points {rows[0]}-{rows[-1]}): {type(exc).__name__}: {exc}. "
-                                  "The other chunks are written; rerun with --resume to retry.")
+            raise _incomplete(failures, plan)
+
+    def _scatter(self, grid, shared: "_Shared") -> tuple:
+        """(the grid's future, the shared arguments' future), each sent once to every
+        worker, content-addressed (hash=True: a resume or a second sweep of the same grid
+        reuses them; a worker that joins later fetches them from a peer); each worker
+        builds only its chunks' variants from the grid's spec. Given to client.map as
+        plain keyword arguments, the shared ones were pickled into every task (the label
+        categories are pandas Index objects): client CPU per task (issue 17)."""
+        [grid_arg, shared_arg] = self.client.scatter([grid, shared], broadcast=True, hash=True)
+        return grid_arg, shared_arg
+
+
+def _incomplete(failures: list, plan) -> IncompleteSweep:
+    """The error of a run whose chunks ``failures`` ((chunk, exception)) failed."""
+    failures.sort(key=lambda f: f[0])
+    i, exc = failures[0]
+    rows = plan.rows(i)
+    return IncompleteSweep(f"{len(failures)} chunk(s) failed on the cluster; first: chunk {i} "
+                           f"(grid points {rows[0]}-{rows[-1]}): {type(exc).__name__}: {exc}. "
+                           "The other chunks are written; rerun with --resume to retry.")
 
 
 def _with_results(client, futures: list) -> list[tuple]:

@@ -4,6 +4,7 @@ disk is described in :mod:`dytem_fast.store`)."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import re
@@ -102,8 +103,10 @@ class Plan:
     def chunks(self) -> int:
         return max(1, math.ceil(self.points / self.chunk_points))
 
-    @property
+    @functools.cached_property
     def key(self) -> str:
+        """16 hex digits of the content hash and the chunk size (computed once: every
+        part name holds it, a few a part on the client's loop)."""
         raw = f"{self.content_hash}:{self.chunk_points}".encode()
         return hashlib.sha256(raw).hexdigest()[:16]
 
