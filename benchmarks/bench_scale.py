@@ -281,6 +281,7 @@ def dask_floor(address: str, tasks: int, part_bytes: int, workers: int, idle: fl
     rate, so the batches are as small as its were (the cost per task of a batch of one
     is the largest)."""
     import distributed
+    from dytem_fast.backends.dask import POLL_S
 
     with distributed.Client(address) as c:
         pending = list(range(tasks))[::-1]
@@ -301,7 +302,7 @@ def dask_floor(address: str, tasks: int, part_bytes: int, workers: int, idle: fl
         while live:
             done = ac.next_batch(block=False)
             if not done:
-                time.sleep(0.02)
+                time.sleep(POLL_S)
                 continue
             c.gather(done)
             for f in done:

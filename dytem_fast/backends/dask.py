@@ -50,8 +50,13 @@ from .jobs import encode_part
 #: how long the client trusts its count of the cluster's Dask threads, s: the submission
 #: window follows workers that join or leave without asking the scheduler per task
 SLOTS_REFRESH_S = 5.0
-#: how often the client looks for finished chunks (and for a Ctrl-C), s
-POLL_S = 0.02
+#: how often the client looks for finished chunks (and for a Ctrl-C), s. Each look that
+#: finds some costs a gather and a refill whatever their number, so a longer interval
+#: takes more chunks a look where they finish slowly (a few a second); it costs no
+#: compute: the window keeps a second chunk queued on every Dask thread, so a worker
+#: that finishes one starts the next at once (0.02 s: 2.0 ms of client CPU a task in the
+#: dry run of issue 17, where tasks finished at 15 a second)
+POLL_S = 0.1
 #: chunks submitted at once (one client.map call) once the window has that much room
 SUBMIT_BATCH = 64
 
