@@ -205,6 +205,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
         loop_cpu = calls["cpu_last"] - calls["cpu_first"]  # submitting, taking, writing parts
         tasks = calls["n"]
         loop_wall = calls["t_last"] - calls["first"]
+        batches = calls["batches"]  # the run's client.map calls (the floor's below are not)
         floor = dask_floor(address, tasks, calls["part_bytes"], workers, client_idle)
         # at the dry run's task rate (its tasks' mean time on a worker), at most 400 tasks
         matched = dask_floor(address, min(tasks, 400), calls["part_bytes"], workers, client_idle,
@@ -224,7 +225,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
                 "scheduler_cpu_s": s_cpu, "task_bytes": max(calls["bytes"] or [0]),
                 "client_rss_before": rss0, "client_peak": peak, "bytes_on_disk": size,
                 "layout": summary.layout, "rows": rows, "part_meta_bytes": part_meta,
-                "spec_bytes": spec_bytes, "submit_batches": calls["batches"],
+                "spec_bytes": spec_bytes, "submit_batches": batches,
                 "client_peak_ready": calls.get("rss_first", 0), "loop_wall_s": loop_wall,
                 "client_idle_core": client_idle, "part_bytes": calls["part_bytes"],
                 "floor": floor, "floor_at_rate": matched}
