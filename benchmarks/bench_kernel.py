@@ -320,7 +320,7 @@ WHAT_IF = {
                                   r'\n\s+else:\n\s+p = params_tuple\(params\)$', r'\1p = params'),
     # issue 14, profile: the cost of the free-flight enclosure (a timing what-if only: with
     # it off every free-flight step skips its probes, so results may differ)
-    "free-flight enclosure off": ("events.py", r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h, y, ks, p, mesh\):$',
+    "free-flight enclosure off": ("events.py", r'^(\s+)if reg1 == 2 and free_flight_clear_at\([^:]*\):$',
                                   r'\1if True:'),
 }
 

@@ -21,9 +21,10 @@ same arrays ``simulate`` would pass; no Python set-up, no history).
 3. (full mode) The main job's grid (systems A-E, 4000-16000 rpm by 100, 100 settle + 20
    record cycles; the DYTE case is left out: the C code has only the 12-state model):
    CPU seconds of the kernel on one thread against the C build on one core. Target <= 1.
-4. (full mode) A profile of the whole points slower than native: their free-flight share
-   and the kernel's time without the free-flight enclosure (a what-if build), which is
-   what those points pay over the C code (it evaluates the switch at every stage instead).
+4. (full mode) A profile of the whole points slower than native or separated (free flight
+   in at least 20 % of the window): their free-flight share and the kernel's time without
+   the free-flight enclosure (a what-if build), which is what the enclosure costs there
+   (the C code evaluates the switch at every stage instead).
 
 Correctness of the baseline: its max mesh force against the kernel's run with the same
 treatment (no breakpoints, no switch location), relative to W0; a disagreement above
@@ -210,11 +211,13 @@ def whole_points(dlls: dict, systems, speeds, settle, record, repeat, min_time) 
             best, last = interleaved(fns, repeat, min_time)
             c_best = min(best[b] for b in dlls)
             n0 = last[next(iter(dlls))]
+            red = last["kernel"]["red"]
             rows.append({"point": f"{name} {rpm:g}", "C ms": 1e3 * c_best,
                          "C evals": n0["nfev"], "kernel ms": 1e3 * best["kernel"],
                          "kernel evals": last["kernel"]["nfev"],
                          "kernel / C": best["kernel"] / c_best,
                          "evals kernel / C": last["kernel"]["nfev"] / n0["nfev"],
+                         "free flight %": 100 * red[L.R_N_SEP] / red[L.R_N],
                          "ok": all(v["status"] == 0 for v in last.values())})
     return rows
 
@@ -224,13 +227,20 @@ def whole_points(dlls: dict, systems, speeds, settle, record, repeat, min_time) 
 #: that ends outside is probed as before. Unlike bench_kernel's "free-flight enclosure
 #: off" (no probes at all in free flight), results equal the kernel's wherever the
 #: enclosure proves every such step, so the difference is the enclosure's own cost.
-ENCLOSURE_OFF = ("events.py", r'^(\s+)if reg1 == 2 and free_flight_clear\(t, h, y, ks, p, mesh\):$',
+ENCLOSURE_OFF = ("events.py", r'^(\s+)if reg1 == 2 and free_flight_clear_at\([^:]*\):$',
                  r'\1if reg1 == 2:')
 
 
+#: the whole points the profile times: those slower than native and those in free flight
+#: for at least this share of the recording window (where the enclosure runs)
+PROFILE_FREE_FLIGHT = 20.0
+
+
 def enclosure_profile(dll, rows: list[dict], settle, record, repeat, min_time) -> list[dict]:
-    """What limits the whole points slower than native (``rows`` of :func:`whole_points`
-    with kernel / C > 1): their free-flight share (output points of the recording window
+    """What the free-flight enclosure costs at the separated points (``rows`` of
+    :func:`whole_points`: those slower than native and those in free flight for at least
+    :data:`PROFILE_FREE_FLIGHT` % of the recording window; issue 14 had the three slower
+    than native among them): their free-flight share (output points of the recording window
     in separation), and the kernel timed against a what-if build of it without the
     free-flight enclosure (:data:`ENCLOSURE_OFF`, a copy of the kernel; the package is
     untouched), interleaved with the C build. Where the what-if's results equal the
@@ -338,13 +348,15 @@ def main(quick: bool = False) -> C.Report:
             grid["C build"] = fastest
             rep.table("Main job grid (A-E, 4000-16000 rpm by 100, 100 + 20 cycles): CPU time on "
                       "one thread", [grid])
-            slow = [r for r in wp if r["kernel / C"] > POINT_TARGET]
+            slow = [r for r in wp if r["kernel / C"] > POINT_TARGET
+                    or r["free flight %"] >= PROFILE_FREE_FLIGHT]
             if slow:
                 prof = enclosure_profile(dlls[fastest], slow, settle, record, repeat, min_time)
-                rep.table("Profile of the points slower than native: their free-flight share and "
-                          "the kernel without the free-flight enclosure (what-if build: steps "
-                          "that start and end in free flight unprobed, the others as now; best "
-                          f"of {repeat}, interleaved with the C build)", prof)
+                rep.table("Profile of the points slower than native or in free flight for at "
+                          f"least {PROFILE_FREE_FLIGHT:g} % of the window: their free-flight "
+                          "share and the kernel without the free-flight enclosure (what-if "
+                          "build: steps that start and end in free flight unprobed, the others "
+                          f"as now; best of {repeat}, interleaved with the C build)", prof)
                 rep.data["enclosure_profile"] = prof
     worst_ev = max(r["ns/eval kernel / C"] for r in ev)
     rep.target("kernel ns/eval / native ns/eval (worst point)", worst_ev, NS_EVAL_TARGET,

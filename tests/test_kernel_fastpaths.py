@@ -103,7 +103,9 @@ def test_dp_step_equals_plain_stages(presets, name, model, method, lock, clamped
 
 def test_fsal_force_is_the_step_end_force(presets):
     """dp_step_fsal's (W_drive, W_back) are mesh_force at (t + h, ynew): the switch test
-    at the step end reuses them in place of a new evaluation."""
+    at the step end reuses them in place of a new evaluation; its (k, x_s) are the table
+    there, which the free-flight enclosure reuses. In every frozen regime, free flight
+    (lock 2: the stages skip the table) included."""
     s = presets["A"]
     st = Settings()
     p = params_vector(s, 10000.0, st)
@@ -118,10 +120,11 @@ def test_fsal_force_is_the_step_end_force(presets):
             Ks = np.zeros((7, 12))
             rhs.rhs(t, y, Ks[0], p, mesh, lock)
             ynew, ytmp = np.empty(12), np.empty(12)
-            err, wd, wb = step.dp_step_fsal(t, y, h, Ks, ynew, ytmp, p, mesh, lock, 1e-6,
-                                            1e-12, 12)
-            wd1, wb1, _, _ = rhs.mesh_force(t + h, ynew, p, mesh)
+            err, wd, wb, k, x = step.dp_step_fsal(t, y, h, Ks, ynew, ytmp, p, mesh, lock,
+                                                  1e-6, 1e-12, 12)
+            wd1, wb1, k1, x1 = rhs.mesh_force(t + h, ynew, p, mesh)
             assert (wd, wb) == (wd1, wb1)
+            assert (k, x) == (k1, x1)  # the table there: the free-flight enclosure's
             assert err == step.dp_step(t, y, h, Ks, ynew.copy(), ytmp, p, mesh, lock, 1e-6,
                                        1e-12, 12)
 

@@ -309,3 +309,130 @@ def test_free_flight_clear_at_its_edge(zeta):
             cleared += clear
             touched += contact
     assert cleared > 50 and touched > 50, (cleared, touched)
+
+
+# ------------------------------- the enclosure from what the step has (issue 14, kernel)
+def test_dense_output_interpolates_the_step_ends_and_slopes():
+    """What _bernstein_fsal relies on, from the tableau's floats: the rows of P sum to B
+    (p(1) is the 5th-order solution) and sum_q (q+1) P[s][q] is 1 for the FSAL stage, 0
+    for the others (p'(1) = h k6), to the 4e-15 its round-off argument allows."""
+    from dytem_fast.kernel.tableau import B, P
+
+    for s in range(7):
+        assert abs(sum(P[s]) - B[s]) < 1e-15
+        slope = sum((q + 1) * P[s][q] for q in range(4))
+        assert abs(slope - (1.0 if s == 6 else 0.0)) < 4e-15, (s, slope)
+        assert P[s][0] == (1.0 if s == 0 else 0.0)
+    assert P[1] == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_bernstein_fsal_is_the_reference_form():
+    """_bernstein_fsal (the kernel's: the end coefficients from the step's ends and end
+    slopes) against _bernstein (all four power coefficients from the stages) on random
+    stages, the end value as the step forms ynew: b0, b1, b2 the same to the bit, b3, b4
+    the same to round-off of the terms (a few ulps; the enclosure's tolerance is 1e-14 of
+    them). A wrong coefficient (say b3 from k5) fails by orders of magnitude."""
+    from dytem_fast.kernel.tableau import B
+
+    rng = np.random.default_rng(14)
+    for _ in range(2000):
+        c0 = rng.normal() * 10.0 ** rng.uniform(-6, 2)
+        k = rng.normal(size=7) * 10.0 ** rng.uniform(-3, 3)
+        h = 10.0 ** rng.uniform(-7, -2)
+        c1 = c0 + h * sum(B[s] * k[s] for s in range(7))
+        ref = KE._bernstein(c0, *k, h)
+        new = KE._bernstein_fsal(c0, c1, k[0], *k[2:], h)
+        assert new[:3] == ref[:3]
+        scale = abs(c0) + h * np.sum(np.abs(k))
+        for j in (3, 4):
+            assert abs(new[j] - ref[j]) <= 2e-15 * scale, (j, new[j], ref[j], scale)
+
+
+def _free_flight_steps(name, rpm, n_settle):
+    """Real steps: from the end state of a kernel run (A at 10 000 rpm separates in 46 %
+    of its recording window) on to where the gears separate, steps of 1e-3 to 0.5 mesh
+    cycles taken by dp_step_fsal in the frozen free-flight regime, advancing along the
+    trajectory while it stays there.
+    Yields (t, h, y, ynew, Ks, k6, x6, ka, xa, p, mesh): (ka, xa) the table at t from
+    the FSAL stage of the step that ended there (NaN for the first)."""
+    from dytem_fast.kernel import driver
+    from dytem_fast.kernel.pack import initial_state, params_vector
+    from dytem_fast.options import Settings
+    from dytem_fast.presets import ozguven1991
+
+    system = ozguven1991(name)
+    st = Settings(settle_cycles=n_settle, record_cycles=1)
+    p = params_vector(system, rpm, st)
+    tab = table_arrays(system.mesh)
+    km, xs, period, interp, bps, share, s1, s2, eps = tab
+    red = np.zeros(L.N_RED)
+    status = driver.run_point(p, km, xs, period, interp, bps, share, s1, s2, eps,
+                              initial_state(system, st), n_settle, 1, 20, 0, 1, 1e-6, 1e-12,
+                              0.25 / p[L.P_FMESH], 10 ** 7, 1, 1, red, np.zeros((0, L.N_HIST)),
+                              L.NO_STOP)
+    assert status == L.OK
+    t = red[L.R_T_END]
+    y = red[L.R_Y_END:L.R_Y_END + 12].copy()
+    fm = p[L.P_FMESH]
+    pt = driver.params_tuple(p)
+    mesh = (km, xs, period, interp, -np.inf, np.inf)
+    rng = np.random.default_rng(int(rpm) + n_settle)
+    Ks, ynew, ytmp = np.zeros((7, 12)), np.empty(12), np.empty(12)
+    dt = 2e-3 / fm
+    # the run ends at a whole mesh cycle, in contact on these periodic motions: on along
+    # the trajectory (switch at every stage) to where the gears separate
+    for _ in range(1000):
+        wd, wb, _, _ = KR.mesh_force(t, y, pt, mesh)
+        if KR.regime_of(wd, wb) == 2:
+            break
+        KR.rhs(t, y, Ks[0], pt, mesh, 0)
+        KS.dp_step_fsal(t, y, dt, Ks, ynew, ytmp, pt, mesh, 0, 1e-6, 1e-12, 12)
+        t += dt
+        y[:] = ynew
+    ka, xa = np.nan, 0.0
+    for _ in range(400):
+        wd, wb, _, _ = KR.mesh_force(t, y, pt, mesh)
+        if KR.regime_of(wd, wb) != 2:
+            return
+        KR.rhs(t, y, Ks[0], pt, mesh, 2)
+        h = 10.0 ** rng.uniform(-3, np.log10(0.5)) / fm
+        _, _, _, k6, x6 = KS.dp_step_fsal(t, y, h, Ks, ynew, ytmp, pt, mesh, 2, 1e-6, 1e-12, 12)
+        yield t, h, y.copy(), ynew.copy(), Ks.copy(), k6, x6, ka, xa, pt, mesh
+        # on by a short step (stays on the free-flight arc for many draws)
+        KR.rhs(t, y, Ks[0], pt, mesh, 2)
+        _, _, _, ka, xa = KS.dp_step_fsal(t, y, dt, Ks, ynew, ytmp, pt, mesh, 2, 1e-6, 1e-12, 12)
+        t += dt
+        y[:] = ynew
+
+
+@pytest.mark.parametrize("name, rpm, settles", [("A", 10000.0, (30, 31, 33, 36, 40)),
+                                                ("B", 12500.0, (30, 32, 35, 37))])
+def test_kernel_enclosure_on_real_free_flight_steps(name, rpm, settles):
+    """The kernel's call, free_flight_clear_at with the step's own ynew and its FSAL
+    look-up (k6, x6) and the table at the start from the step before (or looked up), on
+    real free-flight steps: the same answer as free_flight_clear (which forms the end
+    from the stages and looks the table up at both ends), the table at the start the
+    same as its look-up (the driver's reuse is exact), and every cleared step
+    free of contact on 129 samples of its dense output. Short free-flight arcs give
+    few steps; over all, many steps, some cleared and some refused (not vacuous)."""
+    out = np.empty(12)
+    n = cleared = 0
+    for n_settle in settles:
+        for t, h, y, ynew, Ks, k6, x6, ka, xa, p, mesh in _free_flight_steps(name, rpm,
+                                                                             n_settle):
+            d1 = KE.deflection(ynew, p)
+            v1 = KE.deflection_rate(ynew, p)
+            clear = KE.free_flight_clear_at(t, h, y, d1, v1, Ks, p, mesh, ka, xa, k6, x6)
+            assert clear == KE.free_flight_clear(t, h, y, Ks, p, mesh), (t, h)
+            assert clear == KE.free_flight_clear_at(t, h, y, d1, v1, Ks, p, mesh, np.nan, 0.0,
+                                                    k6, x6)
+            if not np.isnan(ka):
+                assert (ka, xa) == KR.lookup(p[L.P_FMESH] * t, mesh)
+            n += 1
+            cleared += clear
+            if clear:
+                for q in np.linspace(0.0, 1.0, 129):
+                    KS.dense(q, h, y, Ks, out)
+                    wd, wb, _, _ = KR.mesh_force(t + q * h, out, p, mesh)
+                    assert wd < 0.0 and wb > 0.0, (t, h, q, wd, wb)
+    assert n >= 100 and 0 < cleared < n, (n, cleared)

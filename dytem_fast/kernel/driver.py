@@ -87,6 +87,17 @@ def regime_after(lock, wd1, wb1):
 
 
 @njit(inline="always", **JIT)
+def frozen_step(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active):
+    """step.dp_step_fsal in the frozen regime ``lock``, with a copy for free flight (lock
+    2) in which the regime is a constant: its stages need no mesh table (dp_step_fsal)
+    and the contact steps' code stays as it was (one step for both, the regime read at
+    run time, ran contact-only points 3-4 % slower; issue 14, bench_native)."""
+    if lock == 2:
+        return dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, 2, rtol, atol, n_active)
+    return dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active)
+
+
+@njit(inline="always", **JIT)
 def first_stage(restart, t, y, ks, p, mesh, lock):
     """ks[0] = f(t, y) for the next step: evaluated after a restart (a breakpoint, a
     located switch, a new frozen regime), else the FSAL stage ks[6]. Returns the number
@@ -196,6 +207,8 @@ def march(spec, params, table, y0, run, red, hist, stop, work):
     wd1 = 0.0  # the mesh force branches at the end of the last accepted step
     wb1 = 0.0
     g_skip = PROBE_SKIP * p[P_W0]
+    k_a = math.nan  # the table at the step start, from the step before (NaN: unknown)
+    x_a = 0.0
 
     while t < t_end:
         if steps + rejected >= max_steps:
@@ -209,8 +222,8 @@ def march(spec, params, table, y0, run, red, hist, stop, work):
         if h_try < hmin and not hit_bp and not hit_end:
             status = STEP_UNDERFLOW
             break
-        err, wd7, wb7 = dp_step_fsal(t, y, h_try, ks, ynew, ytmp, p, mesh, lock, rtol, atol,
-                                     n_active)
+        err, wd7, wb7, k7, x7 = frozen_step(t, y, h_try, ks, ynew, ytmp, p, mesh, lock, rtol,
+                                            atol, n_active)
         nfev += 6
         if not math.isfinite(err):
             if fixed == 1 or h_try <= hmin:
@@ -237,7 +250,7 @@ def march(spec, params, table, y0, run, red, hist, stop, work):
         if lock != 0:  # did the step leave the frozen regime? (events.py)
             wd1, wb1 = step_end_force(t, h_try, t_new, ynew, p, mesh, wd7, wb7)
             ta, ga, tb, gb, reg1 = first_exit(lock, wd1, wb1, g_start, g_skip, t, h_try, y,
-                                              ks, ytmp, p, mesh)
+                                              ynew, ks, ytmp, p, mesh, k_a, x_a, k7, x7)
             if tb < 1.0 or reg1 != lock:
                 wd0, wb0, _, _ = mesh_force(t, y, p, mesh)
                 g0 = exit_margin(lock, wd0, wb0)
@@ -289,6 +302,11 @@ def march(spec, params, table, y0, run, red, hist, stop, work):
                 lock, changed, g_start = regime_after(lock, wd1, wb1)
                 restart = restart or changed
         nfev += first_stage(restart, t, y, ks, p, mesh, lock)
+        # the next step starts at this one's FSAL time t + h_try in this segment (its
+        # look-up k7, x7 is the next enclosure's, events.free_flight_clear_at) unless
+        # it restarts or was clipped to the end
+        k_a = math.nan if restart or hit_end else k7
+        x_a = x7
         # ---- output at the step end
         if j_next < n_out and abs(j_next * spacing - t) <= 1e-9 * spacing:
             prev_reg = record(j_next, t, y, p, mesh, eng, window, red, hist, prev_reg)

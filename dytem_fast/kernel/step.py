@@ -44,23 +44,37 @@ def dp_step(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active):
     """One DP5(4) step from (t, y) with ks[0] = f(t, y) given. Writes the 5th-order
     solution to ``ynew`` and f(t+h, ynew) to ks[6] (FSAL); returns the RMS error norm
     sqrt(sum((err_i / sk_i)^2) / n_active), sk_i = atol + rtol max(|y_i|, |ynew_i|)."""
-    err, _, _ = dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol,
+    err, _, _, _, _ = dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol,
                              n_active)
     return err
 
 
 @njit(inline="always", **JIT)
 def dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active):
-    """:func:`dp_step`, returning also the branches (W_drive, W_back) of the mesh force at
-    (t + h, ynew) from the FSAL stage: the switch test at the step end reuses them."""
+    """:func:`dp_step`, returning (err, W_drive, W_back, k, x_s): also the branches of the
+    mesh force at (t + h, ynew) from the FSAL stage (the switch test at the step end
+    reuses them) and the mesh table there (k, x_s; k = KBAR with the approximate
+    method), which the free-flight enclosure reuses (events.free_flight_clear_at)."""
     n = 12  # a compile-time constant: the stage loops unroll and vectorise
     # the mesh coefficients of the stages first: they depend on time alone, and read here
-    # (independent chains) their latency overlaps instead of adding to each stage's
-    k2, x2, c2 = mesh_coeffs(t + C2 * h, p, mesh)
-    k3, x3, c3 = mesh_coeffs(t + C3 * h, p, mesh)
-    k4, x4, c4 = mesh_coeffs(t + C4 * h, p, mesh)
-    k5, x5, c5 = mesh_coeffs(t + C5 * h, p, mesh)
-    k6, x6, c6 = mesh_coeffs(t + h, p, mesh)  # also FSAL's
+    # (independent chains) their latency overlaps instead of adding to each stage's.
+    # Frozen in free flight (lock 2) the rates take the mesh force 0.0 whatever k, x_s,
+    # c_m are (rhs.branch), so stages 2-6 need no table: only the FSAL stage, whose
+    # branches decide the regime at the step end. Bit-identical (the unused branches
+    # of stages 2-6 are dead code); issue 14: 4 of 5 look-ups and square roots saved
+    # in every free-flight step (bench_native)
+    if lock == 2:
+        k2, x2, c2 = 0.0, 0.0, 0.0
+        k3, x3, c3 = 0.0, 0.0, 0.0
+        k4, x4, c4 = 0.0, 0.0, 0.0
+        k5, x5, c5 = 0.0, 0.0, 0.0
+        k6, x6, c6 = mesh_coeffs(t + h, p, mesh)  # FSAL's
+    else:
+        k2, x2, c2 = mesh_coeffs(t + C2 * h, p, mesh)
+        k3, x3, c3 = mesh_coeffs(t + C3 * h, p, mesh)
+        k4, x4, c4 = mesh_coeffs(t + C4 * h, p, mesh)
+        k5, x5, c5 = mesh_coeffs(t + C5 * h, p, mesh)
+        k6, x6, c6 = mesh_coeffs(t + h, p, mesh)  # also FSAL's
     for i in range(n):
         ytmp[i] = y[i] + h * A21 * ks[0, i]
     stage_of(k2, x2, c2, ytmp, ks, 1, p, lock)
@@ -87,7 +101,7 @@ def dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active):
                    + E7 * ks[6, i])
         sk = atol + rtol * max(abs(y[i]), abs(ynew[i]))
         acc += (err / sk) ** 2
-    return math.sqrt(acc / n_active), wd7, wb7
+    return math.sqrt(acc / n_active), wd7, wb7, k6, x6
 
 
 @njit(**JIT)
