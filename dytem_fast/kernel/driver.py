@@ -87,17 +87,6 @@ def regime_after(lock, wd1, wb1):
 
 
 @njit(inline="always", **JIT)
-def frozen_step(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active):
-    """step.dp_step_fsal in the frozen regime ``lock``, with a copy for free flight (lock
-    2) in which the regime is a constant: its stages need no mesh table (dp_step_fsal)
-    and the contact steps' code stays as it was (one step for both, the regime read at
-    run time, ran contact-only points 3-4 % slower; issue 14, bench_native)."""
-    if lock == 2:
-        return dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, 2, rtol, atol, n_active)
-    return dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active)
-
-
-@njit(inline="always", **JIT)
 def first_stage(restart, t, y, ks, p, mesh, lock):
     """ks[0] = f(t, y) for the next step: evaluated after a restart (a breakpoint, a
     located switch, a new frozen regime), else the FSAL stage ks[6]. Returns the number
@@ -222,8 +211,8 @@ def march(spec, params, table, y0, run, red, hist, stop, work):
         if h_try < hmin and not hit_bp and not hit_end:
             status = STEP_UNDERFLOW
             break
-        err, wd7, wb7, k7, x7 = frozen_step(t, y, h_try, ks, ynew, ytmp, p, mesh, lock, rtol,
-                                            atol, n_active)
+        err, wd7, wb7, k7, x7 = dp_step_fsal(t, y, h_try, ks, ynew, ytmp, p, mesh, lock, rtol,
+                                             atol, n_active)
         nfev += 6
         if not math.isfinite(err):
             if fixed == 1 or h_try <= hmin:
