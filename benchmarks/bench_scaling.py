@@ -56,8 +56,9 @@ def ceiling(threads: int, n: int = 20_000_000) -> float:
 def main(quick: bool = False) -> C.Report:
     rep = C.Report("scaling", "Sweep throughput and scaling", quick)
     cores = C.available_cores()
-    if quick:
-        n, settle, record, repeat = 12, 10, 4, 2
+    if quick:  # a run of about 0.1 s at 2 threads: 12 speeds of 10 + 4 cycles ran for 40 ms,
+        # too short to show the scaling (1.6-1.8x on a quiet machine that scales 1.93x)
+        n, settle, record, repeat = 24, 20, 4, 2
     else:
         n, settle, record, repeat = 24, 50, 10, 3
     _sweep([8000.0], settle=1, record=1, threads=1)  # load the JIT cache
