@@ -154,8 +154,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
             calls["batches"] += 1
             if calls["first"] is None:
                 calls["first"] = time.perf_counter()
-                t = os.times()
-                calls["cpu_first"] = t.user + t.system
+                calls["cpu_first"] = time.process_time()
                 calls["rss_first"] = _rss("VmHWM")  # the client's peak until the grid is ready
             if len(calls["bytes"]) < 3 and n:
                 # what one task carries: its own arguments and the shared keyword
@@ -170,8 +169,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
 
         def on_part(self, i, data):  # the client's CPU when it wrote the last part
             real_on_part(self, i, data)
-            t = os.times()
-            calls["cpu_last"] = t.user + t.system
+            calls["cpu_last"] = time.process_time()
             calls["t_last"] = time.perf_counter()
             calls["part_bytes"] = len(data)
 
@@ -193,15 +191,15 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
             pass
         rss0 = _rss("VmRSS")
         t0 = time.perf_counter()
-        c0 = os.times()
+        c0 = _cpu()
         summary = store.run_sweep(path, out, scheduler=address, limit=10 ** 9)
-        c1 = os.times()
+        c1 = _cpu()
         wall = time.perf_counter() - t0
         s_cpu = max(0.0, sum(sp.cpu_times()[:2]) - s_cpu0 - idle_rate * wall)
-        client_cpu = c1.user - c0.user + c1.system - c0.system
+        client_cpu = c1 - c0
         peak = _rss("VmHWM")
         setup = calls["first"] - t0
-        setup_cpu = calls["cpu_first"] - (c0.user + c0.system)
+        setup_cpu = calls["cpu_first"] - c0
         loop_cpu = calls["cpu_last"] - calls["cpu_first"]  # submitting, taking, writing parts
         tasks = calls["n"]
         loop_wall = calls["t_last"] - calls["first"]
@@ -243,8 +241,9 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
 
 
 def _cpu() -> float:
-    t = os.times()
-    return t.user + t.system
+    """This process's CPU seconds, user and system (clock_gettime of the process CPU
+    clock: os.times counts in 10 ms ticks, two ticks a task at the quick mode's 5 tasks)."""
+    return time.process_time()
 
 
 def client_idle_rate(address: str, seconds: float = 3.0) -> float:
