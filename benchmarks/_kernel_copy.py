@@ -9,10 +9,12 @@ lives in a folder named by the hash of its edited source.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import re
 import sys
+import tempfile
 import types
 from pathlib import Path
 
@@ -69,3 +71,19 @@ def unload(root: Path, name: str) -> None:
     for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
         del sys.modules[key]
 
+
+@contextlib.contextmanager
+def what_if(edits, name: str):
+    """A copy of the kernel with the regular-expression ``edits`` ((file, pattern, repl),
+    ...) applied, compiled without the cache, as package ``name`` in a temporary folder
+    (:func:`load`); yields None where an edit does not apply. Unloaded at the end."""
+    texts = edited_sources(edits, regex=True)
+    if texts is None:
+        yield None
+        return
+    texts["jit.py"] = texts["jit.py"].replace("cache=True", "cache=False")
+    with tempfile.TemporaryDirectory(prefix=f"dytem-{name}-") as tmp:
+        try:
+            yield load(texts, Path(tmp), name)
+        finally:
+            unload(Path(tmp), name)

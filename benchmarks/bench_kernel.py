@@ -330,46 +330,37 @@ def what_if(cases, label: str) -> list[dict]:
     source with the edit :data:`WHAT_IF` [label], loaded from a temporary copy (the
     package is untouched). Same inputs, results compared bit for bit. Timed in CPU seconds
     of the kernel's thread, interleaved (now, what-if, now, ...), best of 5 each."""
-    import tempfile
-    from pathlib import Path
-
     import _kernel_copy
 
     fname, pattern, repl = WHAT_IF[label]
-    texts = _kernel_copy.edited_sources([(fname, pattern, repl)], regex=True)
-    if texts is None:
-        return [{"case": f"n/a: the source line for {label!r} not found in {fname}"}]
-    texts["jit.py"] = texts["jit.py"].replace("cache=True", "cache=False")
     rows = []
-    with tempfile.TemporaryDirectory(prefix="dytem-whatif-") as tmp:
-        try:
-            alt = _kernel_copy.load(texts, Path(tmp), "whatif_kernel")
-            orig = driver.run_point
-            cpu = time.thread_time
-            for name, rpm in cases:
-                system = ozguven1991(name)
+    with _kernel_copy.what_if([(fname, pattern, repl)], "whatif_kernel") as alt:
+        if alt is None:
+            return [{"case": f"n/a: the source line for {label!r} not found in {fname}"}]
+        orig = driver.run_point
+        cpu = time.thread_time
+        for name, rpm in cases:
+            system = ozguven1991(name)
+            driver.run_point = alt.run_point
+            try:
+                kernel_time(system, rpm, repeat=1)  # compile
+            finally:
+                driver.run_point = orig
+            t0 = t1 = math.inf
+            for _ in range(5):
+                s0, m0 = kernel_time(system, rpm, repeat=1, clock=cpu)
                 driver.run_point = alt.run_point
                 try:
-                    kernel_time(system, rpm, repeat=1)  # compile
+                    s1, m1 = kernel_time(system, rpm, repeat=1, clock=cpu)
                 finally:
                     driver.run_point = orig
-                t0 = t1 = math.inf
-                for _ in range(5):
-                    s0, m0 = kernel_time(system, rpm, repeat=1, clock=cpu)
-                    driver.run_point = alt.run_point
-                    try:
-                        s1, m1 = kernel_time(system, rpm, repeat=1, clock=cpu)
-                    finally:
-                        driver.run_point = orig
-                    t0, t1 = min(t0, s0), min(t1, s1)
-                same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
-                rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,
-                             f"{label} ms": t1 * 1e3, "speed-up of the kernel's choice": t1 / t0,
-                             "ns / eval now": t0 / m0["rhs_evals"] * 1e9,
-                             "ns / eval what-if": t1 / m1["rhs_evals"] * 1e9,
-                             "bitwise same results": same})
-        finally:
-            _kernel_copy.unload(Path(tmp), "whatif_kernel")
+                t0, t1 = min(t0, s0), min(t1, s1)
+            same = all(m0[k] == m1[k] for k in ("steps", "rejected_steps", "max_mesh_force", "df_force"))
+            rows.append({"system": name, "rpm": rpm, "kernel ms": t0 * 1e3,
+                         f"{label} ms": t1 * 1e3, "speed-up of the kernel's choice": t1 / t0,
+                         "ns / eval now": t0 / m0["rhs_evals"] * 1e9,
+                         "ns / eval what-if": t1 / m1["rhs_evals"] * 1e9,
+                         "bitwise same results": same})
     return rows
 
 

@@ -248,35 +248,29 @@ def enclosure_profile(dll, rows: list[dict], settle, record, repeat, min_time) -
     ran) and the difference is the enclosure's own cost."""
     import _kernel_copy
 
-    texts = _kernel_copy.edited_sources([ENCLOSURE_OFF], regex=True)
-    if texts is None:
-        return [{"point": f"n/a: the enclosure's call not found in {ENCLOSURE_OFF[0]}"}]
-    texts["jit.py"] = texts["jit.py"].replace("cache=True", "cache=False")
     out = []
-    with tempfile.TemporaryDirectory(prefix="dytem-native-whatif-") as tmp:
-        try:
-            alt = _kernel_copy.load(texts, Path(tmp), "native_whatif_kernel")
-            for row in rows:
-                name, rpm = row["point"].split()
-                system = ozguven1991(name)
-                nat = NativePoint(system, float(rpm), settle, record)
-                ker = KernelPoint(system, float(rpm), settle, record)
-                off = KernelPoint(system, float(rpm), settle, record)
-                fns = {"C": lambda: nat.run(dll), "kernel": ker.run,
-                       "off": lambda: off.run(alt.run_point)}
-                best, last = interleaved(fns, repeat, min_time)
-                red = last["kernel"]["red"]
-                out.append({
-                    "point": row["point"], "C ms": 1e3 * best["C"],
-                    "kernel ms": 1e3 * best["kernel"], "kernel / C": best["kernel"] / best["C"],
-                    "free flight %": 100 * red[L.R_N_SEP] / red[L.R_N],
-                    "enclosure off ms": 1e3 * best["off"],
-                    "enclosure share %": 100 * (1 - best["off"] / best["kernel"]),
-                    "enclosure off / C": best["off"] / best["C"],
-                    "bitwise same": bool(np.array_equal(red, last["off"]["red"])),
-                })
-        finally:
-            _kernel_copy.unload(Path(tmp), "native_whatif_kernel")
+    with _kernel_copy.what_if([ENCLOSURE_OFF], "native_whatif_kernel") as alt:
+        if alt is None:
+            return [{"point": f"n/a: the enclosure's call not found in {ENCLOSURE_OFF[0]}"}]
+        for row in rows:
+            name, rpm = row["point"].split()
+            system = ozguven1991(name)
+            nat = NativePoint(system, float(rpm), settle, record)
+            ker = KernelPoint(system, float(rpm), settle, record)
+            off = KernelPoint(system, float(rpm), settle, record)
+            fns = {"C": lambda: nat.run(dll), "kernel": ker.run,
+                   "off": lambda: off.run(alt.run_point)}
+            best, last = interleaved(fns, repeat, min_time)
+            red = last["kernel"]["red"]
+            out.append({
+                "point": row["point"], "C ms": 1e3 * best["C"],
+                "kernel ms": 1e3 * best["kernel"], "kernel / C": best["kernel"] / best["C"],
+                "free flight %": 100 * red[L.R_N_SEP] / red[L.R_N],
+                "enclosure off ms": 1e3 * best["off"],
+                "enclosure share %": 100 * (1 - best["off"] / best["kernel"]),
+                "enclosure off / C": best["off"] / best["C"],
+                "bitwise same": bool(np.array_equal(red, last["off"]["red"])),
+            })
     return out
 
 
