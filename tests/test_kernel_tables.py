@@ -436,3 +436,28 @@ def test_kernel_enclosure_on_real_free_flight_steps(name, rpm, settles):
                     wd, wb, _, _ = KR.mesh_force(t + q * h, out, p, mesh)
                     assert wd < 0.0 and wb > 0.0, (t, h, q, wd, wb)
     assert n >= 100 and 0 < cleared < n, (n, cleared)
+
+
+def test_dense_mesh_state_is_dense_to_the_bit():
+    """The probes' partial dense output (the eight components the mesh force reads) equals
+    KS.dense bit for bit there, also inlined with the constant theta = 1/2 of the contact
+    probe (its weights folded at compile time), and leaves the other four untouched."""
+    from numba import njit
+
+    @njit
+    def at_half(h, y, ks, out):
+        KS.dense_mesh_state(0.5, h, y, ks, out)
+
+    rng = np.random.default_rng(17)
+    mesh_part = [2, 3, 4, 5, 8, 9, 10, 11]
+    full, part = np.empty(12), np.empty(12)
+    for _ in range(300):
+        y = rng.normal(size=12) * 10.0 ** rng.uniform(-8, 2, 12)
+        Ks = rng.normal(size=(7, 12)) * 10.0 ** rng.uniform(-4, 6, (7, 1))
+        h = 10.0 ** rng.uniform(-9, -2)
+        for th in (0.5, *rng.uniform(0.0, 1.0, 4)):
+            KS.dense(th, h, y, Ks, full)
+            part[:] = np.nan
+            (at_half if th == 0.5 else lambda *a: KS.dense_mesh_state(th, *a))(h, y, Ks, part)
+            assert np.array_equal(part[mesh_part], full[mesh_part]), th
+            assert np.isnan(part[[0, 1, 6, 7]]).all()

@@ -20,7 +20,7 @@ from .jit import JIT
 from .layout import (METHOD_APPROX, P_B, P_CBAR, P_CM_COEF, P_CM_CONST, P_FMESH, P_KBAR,
                      P_METHOD, P_R1, P_R2, P_W0)
 from .rhs import lookup, mesh_force, regime_of
-from .step import dense
+from .step import dense_mesh_state
 from .tableau import B, P
 
 
@@ -295,9 +295,17 @@ def first_exit(lock, wd1, wb1, g_start, g_skip, t, h, y, ynew, ks, ytmp, p, mesh
     ga = 0.0  # exit margin at ta when ta > 0 (the last probe inside)
     n_probe = probe_count(lock, reg1, g_start, gb, g_skip, t, h, y, ynew, ks, p, mesh, k_a,
                           x_a, k_b, x_b)
+    if n_probe == 1:  # (contact) the loop below, theta = 1/2 a constant: the dense
+        # output's weights fold (issue 14: 0.5-1 % of system B's whole points)
+        dense_mesh_state(0.5, h, y, ks, ytmp)
+        wdm, wbm, _, _ = mesh_force(t + 0.5 * h, ytmp, p, mesh)
+        gm = exit_margin(lock, wdm, wbm)
+        if gm < 0.0:
+            return ta, ga, 0.5, gm, regime_of(wdm, wbm)
+        return 0.5, gm, tb, gb, reg1
     for q in range(1, n_probe + 1):
         th = q / (n_probe + 1.0)
-        dense(th, h, y, ks, ytmp)
+        dense_mesh_state(th, h, y, ks, ytmp)
         wdm, wbm, _, _ = mesh_force(t + th * h, ytmp, p, mesh)
         gm = exit_margin(lock, wdm, wbm)
         if gm < 0.0:
@@ -326,7 +334,7 @@ def locate_crossing(lock, ta, ga, tb, gb, reg_b, t, h, y, ks, ytmp, p, mesh):
             tm = (ta * gb - tb * ga) / (gb - ga)
         if tm <= ta or tm >= tb:
             tm = 0.5 * (ta + tb)
-        dense(tm, h, y, ks, ytmp)
+        dense_mesh_state(tm, h, y, ks, ytmp)
         wdm, wbm, _, _ = mesh_force(t + tm * h, ytmp, p, mesh)
         gm = exit_margin(lock, wdm, wbm)
         if gm >= 0.0:

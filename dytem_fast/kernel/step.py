@@ -104,10 +104,10 @@ def dp_step_fsal(t, y, h, ks, ynew, ytmp, p, mesh, lock, rtol, atol, n_active):
     return math.sqrt(acc / n_active), wd7, wb7, k6, x6
 
 
-@njit(**JIT)
-def dense(theta, h, y, ks, out):
-    """Shampine's 4th-order continuous extension: out = y(t + theta h). The stage weights
-    b_s(theta) = sum_q P[s][q] theta^(q+1) are formed once, then out = y + h sum_s b_s K_s."""
+@njit(inline="always", **JIT)
+def dense_weights(theta, h):
+    """The stage weights h b_s(theta), b_s(theta) = sum_q P[s][q] theta^(q+1), of
+    Shampine's continuous extension (:func:`dense`)."""
     t1 = theta
     t2 = t1 * theta
     t3 = t2 * theta
@@ -119,7 +119,29 @@ def dense(theta, h, y, ks, out):
     b4 = h * (P[4][0] * t1 + P[4][1] * t2 + P[4][2] * t3 + P[4][3] * t4)
     b5 = h * (P[5][0] * t1 + P[5][1] * t2 + P[5][2] * t3 + P[5][3] * t4)
     b6 = h * (P[6][0] * t1 + P[6][1] * t2 + P[6][2] * t3 + P[6][3] * t4)
+    return b0, b1, b2, b3, b4, b5, b6
+
+
+@njit(**JIT)
+def dense(theta, h, y, ks, out):
+    """Shampine's 4th-order continuous extension: out = y(t + theta h). The stage weights
+    b_s(theta) are formed once (:func:`dense_weights`), then out = y + h sum_s b_s K_s."""
+    b0, b1, b2, b3, b4, b5, b6 = dense_weights(theta, h)
     for i in range(12):
+        out[i] = y[i] + (b0 * ks[0, i] + b1 * ks[1, i] + b2 * ks[2, i] + b3 * ks[3, i]
+                         + b4 * ks[4, i] + b5 * ks[5, i] + b6 * ks[6, i])
+
+
+@njit(inline="always", **JIT)
+def dense_mesh_state(theta, h, y, ks, out):
+    """:func:`dense` for the eight components the mesh force reads (the angles and rates
+    of pinion and gear, the bearing deflections and rates: out[2:6], out[8:12]), each to
+    the bit as :func:`dense` forms it; out[0:2] and out[6:8] are left as they were. For
+    the probes and the location of a switch, which evaluate only the mesh force there
+    (issue 14: a third of dense's work saved, and inlined with a constant theta the
+    weights fold to constants)."""
+    b0, b1, b2, b3, b4, b5, b6 = dense_weights(theta, h)
+    for i in (2, 3, 4, 5, 8, 9, 10, 11):
         out[i] = y[i] + (b0 * ks[0, i] + b1 * ks[1, i] + b2 * ks[2, i] + b3 * ks[3, i]
                          + b4 * ks[4, i] + b5 * ks[5, i] + b6 * ks[6, i])
 
