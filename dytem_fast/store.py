@@ -64,8 +64,8 @@ from .config import check_grid_size
 from .errors import ValidationError
 from .storage.layout import (Damaged, FORMAT, LAYOUTS, MANIFEST, MANIFEST_SAVE_S, Plan,
                              REFERENCE_POINT_S, SINGLE_FILE_MAX_POINTS, SweepSummary,
-                             cluster_chunk_points, default_chunk_points, part_identity,
-                             staging_dir)
+                             cluster_chunk_points, default_chunk_points, local_chunk_points,
+                             part_identity, staging_dir)
 from .storage.folders import _is_ours, _mark, _remove, _remove_ours, check_inside, check_output
 from .storage.parts import (_categories, _entry, _meta_intact, _part_rows, _systems_provenance,
                             check_part, common_table, content_hash, read_common, write_common)
@@ -99,9 +99,10 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
       folder left by an interrupted run is refused rather than overwritten.
     progress: ``(points_done, points_total)``, called as points finish (resumed parts
       count as done from the start).
-    chunk_points: grid rows per part (default :func:`default_chunk_points`, on Dask at
-      most a quarter of the points per Dask thread; a resumed run keeps the chunking it
-      started with).
+    chunk_points: grid rows per part (default: on local threads
+      :func:`~dytem_fast.storage.layout.local_chunk_points`, about 256 parts of at least a
+      few seconds of work each; on Dask at most a quarter of the points per Dask thread;
+      a resumed run keeps the chunking it started with).
     layout: ``"file"``, ``"dataset"`` or ``"auto"`` (file up to SINGLE_FILE_MAX_POINTS).
     confirm: called with an :class:`Estimate` when the grid exceeds ``limit`` (default
       config.MAX_POINTS_WITHOUT_CONFIRMATION); it returns True to go on. Without it, or if
@@ -201,20 +202,22 @@ def _check_options(spec, layout: str, chunk_points, threads) -> None:
 
 
 def _chunk_points(n: int, job, backend, scheduler, threads, est, chunk_points,
-                  work: float) -> int | None:
+                  work: float) -> int:
     """Points per chunk of a run of ``n`` points (``work``: their work units): as given,
-    else on a cluster from its size and the task time (None: the local default). A
-    continuation's chunk is a whole number of lines, a run-up / run-down's of chains (the
-    given size rounded up; on a cluster, one line a task: each line is sequential along
-    speed)."""
+    else on local threads :func:`local_chunk_points`, on a cluster from its size and the
+    task time. A continuation's chunk is a whole number of lines, a run-up / run-down's
+    of chains (the given size rounded up; on a cluster, one line a task: each line is
+    sequential along speed)."""
     line = getattr(job, "line_points", None)
     if line is not None:
         if chunk_points is None:
             lines = 1 if scheduler is not None else _lines_per_chunk(job, threads or backend.cores())
             return min(n, line * lines)
         return min(n, line * math.ceil(int(chunk_points) / line))
-    if scheduler is None or chunk_points is not None:
+    if chunk_points is not None:
         return chunk_points
+    if scheduler is None:
+        return local_chunk_points(n, REFERENCE_POINT_S * work / max(1, n))
     point_s = est.per_point_s if est is not None else REFERENCE_POINT_S * work / max(1, n)
     slots = backend.slots()
     per_task = max(1, backend.cores() // slots) if threads is None else int(threads)

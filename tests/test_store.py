@@ -137,6 +137,25 @@ def test_default_chunking_and_layout():
     assert store.default_chunk_points(10_000_000) == 20_000
 
 
+def test_local_chunks_hold_seconds_of_work(tmp_path):
+    """On local threads a chunk holds at least LOCAL_CHUNK_S single-core seconds of
+    reference work (a part's fixed cost is then a small share of it), at most 20000
+    points, never fewer than the default; a run without chunk_points uses it, from the
+    sweep's work units (so a small grid is one part)."""
+    from dytem_fast.storage.layout import LOCAL_CHUNK_S, REFERENCE_POINT_S, local_chunk_points
+
+    assert LOCAL_CHUNK_S == 4.0
+    assert local_chunk_points(2000, 1.84e-3) == 2174  # bench_scale's small grid: one chunk
+    assert local_chunk_points(1_000_000, 1e-2) == 3907  # heavy points: the default
+    assert local_chunk_points(10_000_000, 1e-5) == 20_000
+    assert local_chunk_points(24, 0.0) == 500
+    path = write_sweep(tmp_path, settle=2, template=TINY.replace("num = 6 ", "num = 150 "))
+    spec = load_sweep(path)
+    assert spec.n_points == 600 and store.default_chunk_points(600) == 500  # two chunks before
+    s = run_sweep(spec, threads=1)
+    assert s.chunks == 1 and s.points == 600
+
+
 class Interrupt(Exception):
     pass
 

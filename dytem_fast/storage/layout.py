@@ -143,6 +143,23 @@ MAX_PARTS = 8192
 REFERENCE_POINT_S = 4.6e-3
 
 
+#: single-core seconds of work (at REFERENCE_POINT_S a reference point) that a chunk on
+#: local threads holds at least: each chunk costs a fixed time (its tail, where threads
+#: wait for the last block, and its part written, read back, checked and merged), about
+#: 30 ms on the 2-core machine: 0.19 s of the 0.78 s that bench_scale's 2000-point grid
+#: took through run_sweep in four chunks of 500 points, 0.08 s in one
+LOCAL_CHUNK_S = 4.0
+
+
+def local_chunk_points(points: int, point_s: float) -> int:
+    """Points per chunk on local threads: :func:`default_chunk_points`, but at least
+    LOCAL_CHUNK_S single-core seconds of work at ``point_s`` seconds a point (the
+    reference estimate from the sweep's work units, not a timing, so that a fresh run's
+    chunking is a function of the sweep alone), and at most 20000 points."""
+    by_time = math.ceil(LOCAL_CHUNK_S / point_s) if point_s > 0.0 else 0
+    return int(max(default_chunk_points(points), min(20_000, by_time)))
+
+
 def cluster_chunk_points(points: int, slots: int, point_s: float, *, threads_per_task: int = 1,
                          target_s: float = TASK_TARGET_S, max_parts: int = MAX_PARTS) -> int:
     """Points per chunk (one Dask task, one part) on a cluster of ``slots`` Dask threads,
