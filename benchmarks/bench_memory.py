@@ -50,8 +50,10 @@ def main(quick: bool = False) -> C.Report:
     rep = C.Report("memory", "Peak resident memory of a sweep", quick)
     # Sizes: the growth between 10^4 and 4 x 10^4 points is what scales with the points;
     # below ~10^4 the allocator's own retention (a few MiB, freed arrays kept as heap
-    # pages once the mmap threshold has risen) is of the size of the table itself.
-    sizes = ((500, 1), (2000, 1)) if quick else ((10000, 1), (40000, 1), (10000, 20))
+    # pages once the mmap threshold has risen) is of the size of the table itself, so
+    # the quick mode (CI) runs the same two sizes, only not the 20-cycle one (its 500 and
+    # 2000 points read 3.8-4.4x, the allocator's noise, where the full mode read 1.75x).
+    sizes = ((10000, 1), (40000, 1)) if quick else ((10000, 1), (40000, 1), (10000, 20))
     rows, res = [], []
     for n, settle in sizes:
         code = CHILD.replace("sys.argv[1]", repr(str(n))).replace("SETTLE", str(settle))
