@@ -459,7 +459,8 @@ def main(quick: bool = False, variants: int | None = None, speeds: int | None = 
 
     # the quick mode (CI) runs the same 2000 points, twice (about 3 s): its 200 points of
     # before ran 0.1 s, where the run's fixed cost (the common file, the merge) is most of
-    # what run_sweep adds, and read 1.75-2.16x where the 2000 points read 1.27-1.32x
+    # what run_sweep adds, and read 1.73-2.16x in CI runs where the 2000 points read
+    # 1.27-1.32x (four chunks then)
     small = threads_overhead(40, 50, repeat=2 if quick else 3)
     rep.table("The small-grid path: run_sweep on 2 threads (parts, merge, tally) against the "
               "in-memory sweep() of the same grid (System C, 20 + 4 cycles, best of the repetitions)",

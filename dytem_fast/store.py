@@ -100,9 +100,10 @@ def run_sweep(spec, output: str | Path | None = None, *, threads: int | None = N
     progress: ``(points_done, points_total)``, called as points finish (resumed parts
       count as done from the start).
     chunk_points: grid rows per part (default: on local threads
-      :func:`~dytem_fast.storage.layout.local_chunk_points`, about 256 parts of at least a
-      few seconds of work each; on Dask at most a quarter of the points per Dask thread;
-      a resumed run keeps the chunking it started with).
+      :func:`~dytem_fast.storage.layout.local_chunk_points`, 1/256 of the grid but at
+      least about 2 s of reference work; on Dask at most a quarter of the points per Dask
+      thread; a continuation's or run-up's whole lines; a resumed run keeps the chunking
+      it started with).
     layout: ``"file"``, ``"dataset"`` or ``"auto"`` (file up to SINGLE_FILE_MAX_POINTS).
     confirm: called with an :class:`Estimate` when the grid exceeds ``limit`` (default
       config.MAX_POINTS_WITHOUT_CONFIRMATION); it returns True to go on. Without it, or if

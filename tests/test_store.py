@@ -142,10 +142,14 @@ def test_local_chunks_hold_seconds_of_work(tmp_path):
     reference work (a part's fixed cost is then a small share of it), at most 20000
     points, never fewer than the default; a run without chunk_points uses it, from the
     sweep's work units (so a small grid is one part)."""
-    from dytem_fast.storage.layout import LOCAL_CHUNK_S, REFERENCE_POINT_S, local_chunk_points
+    from dytem_fast.storage.layout import LOCAL_CHUNK_S, local_chunk_points
 
-    assert LOCAL_CHUNK_S == 4.0
-    assert local_chunk_points(2000, 1.84e-3) == 2174  # bench_scale's small grid: one chunk
+    assert LOCAL_CHUNK_S == 2.0
+    # bench_scale's small grid (2000 points of 20 + 4 cycles: 0.2 reference points of
+    # 120 cycles each, 0.92 ms): one chunk; the main job (726 points of 120 cycles,
+    # 4.6 ms each): the default, two chunks
+    assert local_chunk_points(2000, 0.2 * 4.6e-3) == 2174
+    assert local_chunk_points(726, 4.6e-3) == 500
     assert local_chunk_points(1_000_000, 1e-2) == 3907  # heavy points: the default
     assert local_chunk_points(10_000_000, 1e-5) == 20_000
     assert local_chunk_points(24, 0.0) == 500

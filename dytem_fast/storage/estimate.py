@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ValidationError
-from .layout import Plan, default_chunk_points, staging_dir
+from .layout import REFERENCE_POINT_S, Plan, local_chunk_points, staging_dir
 from .manifest import _parts_in, _read_manifest
 
 
@@ -63,7 +63,8 @@ def work_units(spec) -> float:
 def memory_estimate(spec, threads: int, points: int | None = None) -> float:
     """Bytes a run needs, about: the grid where it is built whole (0.5 kB a point, up to
     sweeper.EAGER_VARIANTS variants; a larger grid is lazy: its chunks are built one at
-    a time), the results of the chunks in flight (0.4 kB a point, twice), the kernel's
+    a time), the results of the chunk in flight (0.4 kB a point, twice; chunks as on
+    local threads, storage.layout.local_chunk_points), the kernel's
     per-thread buffers. ``points``: the run's points where they are not the grid's (a
     run-up and run-down runs every grid point once per direction)."""
     from ..sweeper import EAGER_VARIANTS
@@ -73,7 +74,8 @@ def memory_estimate(spec, threads: int, points: int | None = None) -> float:
     variants = n / max(1, int(np.asarray(spec.rpm).size))
     grid = n * 0.5e3 if variants <= EAGER_VARIANTS else 0.0
     per_thread = 6 * st.points_per_cycle * 8 + 64e3
-    return grid + 2 * default_chunk_points(n) * 0.4e3 + threads * per_thread + 200e6
+    chunk = local_chunk_points(n, REFERENCE_POINT_S * work_units(spec) / max(1, spec.n_points))
+    return grid + 2 * chunk * 0.4e3 + threads * per_thread + 200e6
 
 
 class ConfirmationRequired(ValidationError):

@@ -147,8 +147,9 @@ REFERENCE_POINT_S = 4.6e-3
 #: local threads holds at least: each chunk costs a fixed time (its tail, where threads
 #: wait for the last block, and its part written, read back, checked and merged), about
 #: 30 ms on the 2-core machine: 0.19 s of the 0.78 s that bench_scale's 2000-point grid
-#: took through run_sweep in four chunks of 500 points, 0.08 s in one
-LOCAL_CHUNK_S = 4.0
+#: took through run_sweep in four chunks of 500 points, 0.08 s in one. Not more: a
+#: Ctrl-C loses the chunk in flight (the main job, 726 points, stays two chunks)
+LOCAL_CHUNK_S = 2.0
 
 
 def local_chunk_points(points: int, point_s: float) -> int:
