@@ -93,3 +93,20 @@ def interruptible(call: Callable[[np.ndarray], T]) -> T:
     if "error" in box:
         raise box["error"]
     return box["value"]
+
+
+#: attempted-step budgets up to this run in the calling thread, not through
+#: :func:`interruptible`: its hand-over to the kernel's worker thread and back costs about
+#: 30 us, a tenth of a short point of system C, and a run this short (at most about 0.1 s
+#: to its budget at 0.3-0.5 us an attempted step) holds off Ctrl-C no longer than that
+DIRECT_STEPS = 200_000
+
+
+def interruptible_run(call: Callable[[np.ndarray], T], steps: int) -> T:
+    """``call(stop)`` for a kernel run of at most ``steps`` attempted steps: in this thread
+    with a fresh stop flag where the budget is at most :data:`DIRECT_STEPS` and this is
+    the main thread (simulate()'s short points, the shooting solver's one-period runs),
+    else :func:`interruptible`. The same call with the same arguments either way."""
+    if steps <= DIRECT_STEPS and threading.current_thread() is threading.main_thread():
+        return call(np.zeros(1, np.int64))
+    return interruptible(call)

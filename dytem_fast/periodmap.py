@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .interrupt import interruptible
+from .interrupt import interruptible_run
 from .kernel import driver, layout as L
 from .modes import mesh_stiffness_matrix, pair_stiffness_matrix
 from .options import Settings, ShootingOptions
@@ -127,11 +127,11 @@ class PeriodMap:
         out = np.zeros(s.reduction_size if size is None else size)  # with the order sums
         h = np.zeros((0, L.N_HIST)) if hist is None else hist
         budget = s.max_steps if s.max_steps is not None else 20000 * (n_settle + n_record)
-        status = interruptible(lambda stop: driver.run_point(
+        status = interruptible_run(lambda stop: driver.run_point(
             self.p, *self.table, np.ascontiguousarray(z0, dtype=float),
             int(n_settle), int(n_record), s.points_per_cycle,
             int(s.solver == "fixed"), s.substeps, s.rtol, s.atol, self.hmax,
-            int(budget), int(s.locate_switches), int(s.breakpoints), out, h, stop))
+            int(budget), int(s.locate_switches), int(s.breakpoints), out, h, stop), int(budget))
         return int(status), out
 
     def _count(self, out):

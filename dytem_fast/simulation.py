@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import functools
 import math
-import threading
 import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
-from .interrupt import interruptible
+from .interrupt import DIRECT_STEPS, interruptible_run  # noqa: F401 (DIRECT_STEPS: named here too)
 from .kernel import driver, layout as L
 from .kernel.pack import (check_quasi_static, check_rpm, dyte_nan, initial_state,
                           metrics_from_reductions, order_amplitudes, order_columns, order_slot,
@@ -103,7 +102,7 @@ def march_point(system: GearSystem, rpm: float, settings: Settings, *,
             settings.max_step / p[L.P_FMESH], settings.step_budget,
             int(settings.locate_switches), int(settings.breakpoints), red, hist, stop)
 
-    status = call(np.zeros(1, np.int64)) if _short(settings) else interruptible(call)
+    status = interruptible_run(call, settings.step_budget)
     metrics = point_metrics(system, settings, red, status)
     metrics["status"] = STATUS_NAMES[status]
     metrics["message"] = STATUS_MESSAGES[status]
@@ -142,20 +141,6 @@ def point_inputs(system: GearSystem, settings: Settings) -> tuple:
     if cacheable:
         _INPUTS.setdefault(system, {})[key] = inputs
     return inputs
-
-
-#: attempted-step budgets up to this run in the calling thread, not through
-#: :func:`~dytem_fast.interrupt.interruptible`: its hand-over to the kernel's worker
-#: thread and back costs about 30 us, a tenth of a short point of system C, and a run
-#: this short (at most about 0.1 s to its budget at 0.3-0.5 us an attempted step) holds
-#: off Ctrl-C no longer than that
-DIRECT_STEPS = 200_000
-
-
-def _short(settings: Settings) -> bool:
-    """The run is short enough to call in this thread (:data:`DIRECT_STEPS`); outside the
-    main thread a call is direct anyway (with the pools' stop flag: interruptible)."""
-    return settings.step_budget <= DIRECT_STEPS and threading.current_thread() is threading.main_thread()
 
 
 def point_metrics(system: GearSystem, settings: Settings, red: np.ndarray, status: int) -> dict:

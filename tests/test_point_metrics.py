@@ -143,17 +143,25 @@ def test_failed_and_empty_runs_take_the_vector_path():
 def test_short_runs_skip_the_worker_thread_with_the_same_results(monkeypatch):
     """simulate() calls a run of at most DIRECT_STEPS attempted steps in this thread (the
     hand-over to interrupt's worker costs ~30 us a point); a longer one goes through
-    interruptible (Ctrl-C); both give the same metrics and history to the bit."""
+    interruptible (Ctrl-C); both give the same metrics and history to the bit. The
+    shooting solver's one-period runs (interrupt.interruptible_run) are short too."""
+    import dytem_fast.interrupt as intr
     import dytem_fast.simulation as sim
 
     system = ozguven1991("C")
     calls = []
-    real = sim.interruptible
-    monkeypatch.setattr(sim, "interruptible", lambda call: calls.append(1) or real(call))
+    real = intr.interruptible
+    monkeypatch.setattr(intr, "interruptible", lambda call: calls.append(1) or real(call))
     short = simulate(system, 10000, settle_cycles=3, record_cycles=2)
     assert calls == []
     budget = sim.DIRECT_STEPS + 1
+    assert budget == intr.DIRECT_STEPS + 1
     long = simulate(system, 10000, settle_cycles=3, record_cycles=2, max_steps=budget)
     assert calls == [1]
     same(short.metrics, long.metrics)
     assert np.array_equal(short.history_array, long.history_array)
+    shot = simulate(system, 10000, start="shooting")
+    # of its Newton iterations' and Jacobians' dozens of one-period runs, none; only the
+    # recording run of 20 cycles (a budget of 400 000 steps) goes through the worker
+    assert shot.metrics["status"] == "ok" and shot.metrics["newton_iterations"] >= 5
+    assert calls == [1, 1]
