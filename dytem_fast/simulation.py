@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .interrupt import DIRECT_STEPS, interruptible_run  # noqa: F401 (DIRECT_STEPS: named here too)
+from .interrupt import interruptible_run
 from .kernel import driver, layout as L
 from .kernel.pack import (check_quasi_static, check_rpm, dyte_nan, initial_state,
                           metrics_from_reductions, order_amplitudes, order_columns, order_slot,

@@ -146,7 +146,6 @@ def test_short_runs_skip_the_worker_thread_with_the_same_results(monkeypatch):
     interruptible (Ctrl-C); both give the same metrics and history to the bit. The
     shooting solver's one-period runs (interrupt.interruptible_run) are short too."""
     import dytem_fast.interrupt as intr
-    import dytem_fast.simulation as sim
 
     system = ozguven1991("C")
     calls = []
@@ -154,8 +153,7 @@ def test_short_runs_skip_the_worker_thread_with_the_same_results(monkeypatch):
     monkeypatch.setattr(intr, "interruptible", lambda call: calls.append(1) or real(call))
     short = simulate(system, 10000, settle_cycles=3, record_cycles=2)
     assert calls == []
-    budget = sim.DIRECT_STEPS + 1
-    assert budget == intr.DIRECT_STEPS + 1
+    budget = intr.DIRECT_STEPS + 1
     long = simulate(system, 10000, settle_cycles=3, record_cycles=2, max_steps=budget)
     assert calls == [1]
     same(short.metrics, long.metrics)
