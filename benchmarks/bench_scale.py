@@ -154,7 +154,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
             calls["batches"] += 1
             if calls["first"] is None:
                 calls["first"] = time.perf_counter()
-                calls["cpu_first"] = time.process_time()
+                calls["cpu_first"] = _cpu()
                 calls["rss_first"] = _rss("VmHWM")  # the client's peak until the grid is ready
             if len(calls["bytes"]) < 3 and n:
                 # what one task carries: its own arguments and the shared keyword
@@ -169,7 +169,7 @@ def dry_child(variants: int, speeds: int, workers: int) -> dict:
 
         def on_part(self, i, data):  # the client's CPU when it wrote the last part
             real_on_part(self, i, data)
-            calls["cpu_last"] = time.process_time()
+            calls["cpu_last"] = _cpu()
             calls["t_last"] = time.perf_counter()
             calls["part_bytes"] = len(data)
 

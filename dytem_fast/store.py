@@ -217,9 +217,10 @@ def _chunk_points(n: int, job, backend, scheduler, threads, est, chunk_points,
         return min(n, line * math.ceil(int(chunk_points) / line))
     if chunk_points is not None:
         return chunk_points
+    reference_s = REFERENCE_POINT_S * work / max(1, n)  # a point's single-core seconds
     if scheduler is None:
-        return local_chunk_points(n, REFERENCE_POINT_S * work / max(1, n))
-    point_s = est.per_point_s if est is not None else REFERENCE_POINT_S * work / max(1, n)
+        return local_chunk_points(n, reference_s)
+    point_s = est.per_point_s if est is not None else reference_s
     slots = backend.slots()
     per_task = max(1, backend.cores() // slots) if threads is None else int(threads)
     return cluster_chunk_points(n, slots, point_s, threads_per_task=per_task)

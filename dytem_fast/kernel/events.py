@@ -19,7 +19,7 @@ from numba import njit
 from .jit import JIT
 from .layout import (METHOD_APPROX, P_B, P_CBAR, P_CM_COEF, P_CM_CONST, P_FMESH, P_KBAR,
                      P_METHOD, P_R1, P_R2, P_W0)
-from .rhs import lookup, mesh_force, regime_of
+from .rhs import deflection, deflection_rate, lookup, mesh_force, regime_of
 from .step import dense_mesh_state
 from .tableau import B, P
 
@@ -139,27 +139,14 @@ def _table_range_to(phi_a, phi_b, ka, xa, kb, xb, mesh):
 
 
 @njit(inline="always", **JIT)
-def deflection(y, p):
-    """The mesh deflection delta = R1 th1 - R2 th2 + y2 - y1 of state y (MODEL.md
-    section 3), in the order of terms :func:`rhs.force_of` uses."""
-    return p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
-
-
-@njit(inline="always", **JIT)
-def deflection_rate(y, p):
-    """Its rate delta' (:func:`deflection`)."""
-    return p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
-
-
-@njit(inline="always", **JIT)
 def free_flight_clear(t, h, y, ks, p, mesh):
     """True when the step from (t, y) of length h provably stays in free flight
     (:func:`free_flight_clear_at`), for a caller without the step's end: the 5th-order
     solution's deflection and rate from the stages, the table at t + h looked up."""
     r1 = p[P_R1]
     r2 = p[P_R2]
-    d1 = r1 * y[2] - r2 * y[4] + y[10] - y[8]
-    v1 = r1 * y[3] - r2 * y[5] + y[11] - y[9]
+    d1 = deflection(y, p)
+    v1 = deflection_rate(y, p)
     for s in range(7):
         d1 += h * B[s] * (r1 * ks[s, 2] - r2 * ks[s, 4] + ks[s, 10] - ks[s, 8])
         v1 += h * B[s] * (r1 * ks[s, 3] - r2 * ks[s, 5] + ks[s, 11] - ks[s, 9])
@@ -184,8 +171,8 @@ def free_flight_clear_at(t, h, y, d1, v1, ks, p, mesh, k_a, x_a, k_b, x_b):
     # the deflection delta = r1 y2 - r2 y4 + y10 - y8 and its rate (y3, y5, y11, y9), at
     # the step start and for each stage but the second (unrolled: a loop over the stages
     # with the dense coefficients as an array made separated runs 5-8 % slower)
-    d0 = r1 * y[2] - r2 * y[4] + y[10] - y[8]
-    v0 = r1 * y[3] - r2 * y[5] + y[11] - y[9]
+    d0 = deflection(y, p)
+    v0 = deflection_rate(y, p)
     dk0 = r1 * ks[0, 2] - r2 * ks[0, 4] + ks[0, 10] - ks[0, 8]
     dk2 = r1 * ks[2, 2] - r2 * ks[2, 4] + ks[2, 10] - ks[2, 8]
     dk3 = r1 * ks[3, 2] - r2 * ks[3, 4] + ks[3, 10] - ks[3, 8]

@@ -105,12 +105,25 @@ def mesh_coeffs(t, p, mesh):
     return k, x, c
 
 
+@njit(inline="always", **JIT)
+def deflection(y, p):
+    """The mesh deflection delta = R1 th1 - R2 th2 + y2 - y1 of state y (MODEL.md
+    section 3)."""
+    return p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
+
+
+@njit(inline="always", **JIT)
+def deflection_rate(y, p):
+    """Its rate delta' (:func:`deflection`)."""
+    return p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
+
+
 @njit(**JIT)
 def force_of(k, x, c, y, p):
     """(W_drive, W_back, k, x_s) from the mesh coefficients and the state
     (:func:`mesh_force`)."""
-    delta = p[P_R1] * y[2] - p[P_R2] * y[4] + y[10] - y[8]
-    ddelta = p[P_R1] * y[3] - p[P_R2] * y[5] + y[11] - y[9]
+    delta = deflection(y, p)
+    ddelta = deflection_rate(y, p)
     wd = p[P_W0] + k * (delta - x) + c * ddelta
     wb = wd + k * p[P_B]
     if p[P_MODEL] == MODEL_QSB:

@@ -196,9 +196,10 @@ def _tally(output: Path) -> tuple[int, int, int, list]:
                 # as the rows' strings: a missing status is not "ok"; a missing settled
                 # flag is not settled
                 bad = pc.fill_null(pc.not_equal(batch.column("status").cast(pa.string()), "ok"), True)
-                failed += pc.sum(bad).as_py() or 0
+                n_bad = pc.sum(bad).as_py() or 0
+                failed += n_bad
                 unsettled += batch.num_rows - (pc.sum(pc.fill_null(batch.column("settled"), False)).as_py() or 0)
-                if len(failures) < 5 and failed:
+                if n_bad and len(failures) < 5:  # only a batch that has some
                     df = batch.filter(bad).slice(0, 5 - len(failures)).to_pandas()
                     failures += [{"point": int(r.point), "system": str(r.system), "rpm": float(r.rpm),
                                   "status": str(r.status), "message": str(r.message)}
